@@ -1,0 +1,1 @@
+"""Datasets on disk: format and version, atomic resumable writer, reader, merge, validation."""

@@ -1,0 +1,1 @@
+"""The double-edge labeller (paper Section III-B)."""

@@ -1,0 +1,1 @@
+"""Sensors: pinhole cameras and their OpenCV renderer, weathers, IMU/GPS."""

@@ -1,0 +1,1 @@
+"""The simulated world: towns, lanes, routes, lights, pedestrians, traffic, expert, infractions."""
