@@ -11,6 +11,8 @@ from php_cli import __version__
 # name -> "module:attribute"; a subcommand is listed here once it is built.
 COMMANDS: dict[str, str] = {
     "towns": "php_cli.cli.towns:towns",
+    "info": "php_cli.cli.info:info",
+    "merge": "php_cli.cli.merge:merge",
 }
 
 

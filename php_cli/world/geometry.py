@@ -123,3 +123,11 @@ def hermite(p0: np.ndarray, h0: float, p1: np.ndarray, h1: float, step: float = 
     h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
     curve = h00 * p0 + h10 * t0 + h01 * p1 + h11 * t1
     return resample_step(curve, step)
+
+
+def interpolate_heading(points: Polyline, s: np.ndarray) -> np.ndarray:
+    """Heading [rad] of the polyline segment at arc lengths ``s`` [m]."""
+    cum = cumulative_length(points)
+    i = np.clip(np.searchsorted(cum, np.asarray(s, dtype=float)) - 1, 0, len(points) - 2)
+    d = points[i + 1] - points[i]
+    return np.arctan2(d[..., 1], d[..., 0])

@@ -1,0 +1,76 @@
+"""``php towns``: list the towns with their size, junctions and longest route."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from php_cli.cli.common import BadInput, emit
+
+COLUMNS = [  # (JSON key, table header)
+    ("name", "name"),
+    ("split", "split"),
+    ("lanes", "lanes"),
+    ("lane_km", "lane_km"),
+    ("junctions", "junctions"),
+    ("signalised_junctions", "signalised"),
+    ("roundabouts", "roundabouts"),
+    ("two_way_roads", "two_way_roads"),
+    ("max_route_km", "max_route_km"),
+]
+
+
+def format_table(rows: list[dict]) -> str:
+    """Rows as an aligned text table: text columns left-aligned, numbers right-aligned."""
+    cells = [[h for _, h in COLUMNS]] + [[str(r[k]) for k, _ in COLUMNS] for r in rows]
+    widths = [max(len(c[i]) for c in cells) for i in range(len(COLUMNS))]
+    numeric = [not isinstance(rows[0][k], str) if rows else False for k, _ in COLUMNS]
+    lines = []
+    for c in cells:
+        parts = [v.rjust(w) if num else v.ljust(w) for v, w, num in zip(c, widths, numeric, strict=True)]
+        lines.append("  ".join(parts).rstrip())
+    return "\n".join(lines)
+
+
+@click.command("towns")
+@click.argument("names", nargs=-1)
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON list, one object per town, instead of a table.")
+@click.option(
+    "--png",
+    "png_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Also draw a top-down overview of each town to DIR/town_<name>.png.",
+)
+def towns(names: tuple[str, ...], as_json: bool, png_dir: Path | None) -> None:
+    """List the towns (all of them, or NAMES): split, lanes, lane km, junctions, longest route.
+
+    max_route_km is the longest shortest route between two lanes of the town.
+
+    \b
+    Example:
+      php towns
+      php towns --json | jq -r '.[] | select(.split == "eval") | .name'
+      php towns city suburb --png /tmp/towns
+    """
+    from php_cli.world.towns import TOWN_NAMES, get_town
+
+    unknown = [n for n in names if n not in TOWN_NAMES]
+    if unknown:
+        raise BadInput(f"unknown town {unknown[0]!r}; known towns: {', '.join(TOWN_NAMES)}")
+    rows = []
+    for name in names or TOWN_NAMES:
+        town = get_town(name)
+        summary = town.summary()
+        rows.append({k: summary[k] for k, _ in COLUMNS})
+        if png_dir is not None:
+            from php_cli.world.towns.plot import save_png
+
+            path = save_png(town, png_dir / f"town_{name}.png")
+            click.echo(f"wrote {path}", err=True)
+    if as_json:
+        emit(rows)
+    else:
+        sys.stdout.write(format_table(rows) + "\n")

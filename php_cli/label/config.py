@@ -1,0 +1,74 @@
+"""The labeller's configuration: BEV range, double-edge sizes and look-ahead distances.
+
+Ego frame: x forward, y left [m]. Saved inside every labelled dataset (``to_dict``) so
+the labels can be reproduced and the network sized from them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+
+@dataclass
+class LabelConfig:
+    bev_range: tuple[float, float, float, float] = (
+        -20.0,
+        -30.0,
+        40.0,
+        30.0,
+    )  # x_min, y_min, x_max, y_max [m], ego frame
+    nd: int = 30  # N_d: double-edges per frame (lanes kept; the rest padded)
+    np: int = 20  # N_p: points per double-edge, N_p/2 on each edge; even, >= 4
+    plan_distance: float = 40.0  # D: look-ahead along the expert's path that ``plan`` marks [m]
+    signal_distance: float = 30.0  # range of the light governing the route [m] (applied by the simulator; recorded)
+    min_length: float = 1.0  # clipped lane pieces shorter than this are dropped [m]
+
+    @property
+    def points_per_edge(self) -> int:
+        """N_p / 2."""
+        return self.np // 2
+
+    def validate(self) -> LabelConfig:
+        """Raise ``ValueError`` naming the first bad field; return ``self`` when all is well."""
+        if len(self.bev_range) != 4 or not all(math.isfinite(float(v)) for v in self.bev_range):
+            raise ValueError(f"bev_range must be 4 finite numbers (x_min, y_min, x_max, y_max), got {self.bev_range!r}")
+        x_min, y_min, x_max, y_max = (float(v) for v in self.bev_range)
+        if x_min >= x_max or y_min >= y_max:
+            raise ValueError(
+                f"bev_range is empty: x in [{x_min}, {x_max}], y in [{y_min}, {y_max}] (need x_min < x_max, y_min < y_max)"
+            )
+        if not (x_min <= 0.0 <= x_max and y_min <= 0.0 <= y_max):
+            raise ValueError(f"bev_range {self.bev_range!r} must contain the ego at (0, 0)")
+        if isinstance(self.nd, bool) or not isinstance(self.nd, int) or self.nd < 1:
+            raise ValueError(f"nd must be an integer >= 1, got {self.nd!r}")
+        if isinstance(self.np, bool) or not isinstance(self.np, int) or self.np < 4 or self.np % 2:
+            raise ValueError(f"np must be an even integer >= 4 (N_p/2 points per edge), got {self.np!r}")
+        if not (math.isfinite(self.plan_distance) and self.plan_distance > 0):
+            raise ValueError(f"plan_distance must be positive [m], got {self.plan_distance!r}")
+        if not (math.isfinite(self.signal_distance) and self.signal_distance > 0):
+            raise ValueError(f"signal_distance must be positive [m], got {self.signal_distance!r}")
+        if not (math.isfinite(self.min_length) and self.min_length >= 0):
+            raise ValueError(f"min_length must be >= 0 [m], got {self.min_length!r}")
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["bev_range"] = [float(v) for v in self.bev_range]
+        return d
+
+    @staticmethod
+    def from_dict(d: dict[str, Any]) -> LabelConfig:
+        """Inverse of :meth:`to_dict`; unknown keys are an error, missing keys take defaults."""
+        known = {f.name for f in fields(LabelConfig)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"unknown label config keys: {', '.join(unknown)}")
+        kw = dict(d)
+        if "bev_range" in kw:
+            kw["bev_range"] = tuple(float(v) for v in kw["bev_range"])
+        for name in ("plan_distance", "signal_distance", "min_length"):
+            if name in kw:
+                kw[name] = float(kw[name])
+        return LabelConfig(**kw).validate()

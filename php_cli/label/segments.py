@@ -1,0 +1,70 @@
+"""Batched segment clipping (Liang-Barsky) against axis-aligned and oriented boxes.
+
+A segment is ``p0 + t (p1 - p0)`` for ``t`` in [0, 1]; its part inside a box is one
+interval ``[t0, t1]`` (empty when ``t0 > t1``) because boxes are convex. Boxes are
+closed: a segment touching a box's boundary intersects it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _clip(a: tuple, b: tuple, lo: tuple, hi: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`clip_to_box` on coordinate components ``(x, y)`` (numpy reductions over a last axis of 2 are slow)."""
+    t0 = t1 = None
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        for axis in (0, 1):
+            d = b[axis] - a[axis]
+            # A segment parallel to a slab: a vanishing d sends both slab crossings to
+            # -inf/+inf when it starts inside the slab, and to the same infinity outside.
+            d = np.where(d == 0, 1e-300, d)
+            ta = (lo[axis] - a[axis]) / d
+            tb = (hi[axis] - a[axis]) / d
+            enter, leave = np.minimum(ta, tb), np.maximum(ta, tb)
+            t0 = np.maximum(enter, 0.0) if t0 is None else np.maximum(t0, enter)
+            t1 = np.minimum(leave, 1.0) if t1 is None else np.minimum(t1, leave)
+    return t0, t1
+
+
+def clip_to_box(p0: np.ndarray, p1: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Parameter interval of each segment inside the box ``lo <= p <= hi``.
+
+    :param p0: segment starts (..., 2) [m]
+    :param p1: segment ends (..., 2) [m]
+    :param lo: box minimum corner (2,) or broadcastable to (..., 2) [m]
+    :param hi: box maximum corner, likewise [m]
+    :return: ``t0``, ``t1`` (...,); the segment misses the box where ``t0 > t1``
+    """
+    lo, hi = np.asarray(lo), np.asarray(hi)
+    return _clip((p0[..., 0], p0[..., 1]), (p1[..., 0], p1[..., 1]), (lo[..., 0], lo[..., 1]), (hi[..., 0], hi[..., 1]))
+
+
+def segments_hit_boxes(
+    p0: np.ndarray,
+    p1: np.ndarray,
+    centre: np.ndarray,
+    heading: np.ndarray,
+    length: np.ndarray,
+    width: np.ndarray,
+) -> np.ndarray:
+    """Which segments intersect which oriented boxes.
+
+    :param p0: segment starts (M, 2) [m]
+    :param p1: segment ends (M, 2) [m]
+    :param centre: box centres (A, 2) [m]
+    :param heading: box headings (A,) [rad], in the segments' frame
+    :param length: box lengths along the heading (A,) [m]
+    :param width: box widths (A,) [m]
+    :return: (M, A) bool
+    """
+    c, s = np.cos(heading), np.sin(heading)
+
+    def local(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rx = p[:, None, 0] - centre[None, :, 0]  # (M, A)
+        ry = p[:, None, 1] - centre[None, :, 1]
+        return c * rx + s * ry, c * ry - s * rx
+
+    hl, hw = length / 2, width / 2
+    t0, t1 = _clip(local(p0), local(p1), (-hl, -hw), (hl, hw))
+    return t0 <= t1

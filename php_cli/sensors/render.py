@@ -1,0 +1,107 @@
+"""The camera renderer: a frame's :class:`SceneState` into one RGB image per camera.
+
+Per frame the ground is rasterised once (:mod:`php_cli.sensors.ground`) and the standing
+things are turned into lit quads once (:mod:`php_cli.sensors.boxes`); per camera the
+ground is warped in, the quads painted far to near, then rain and sensor noise added.
+Rain and noise come from banks generated once and sampled at random offsets drawn from
+``rng``, which keeps them cheap and the output a pure function of the inputs and the seed.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from php_cli.sensors.boxes import draw_quads, scene_quads
+from php_cli.sensors.camera import CameraRig
+from php_cli.sensors.config import RenderConfig
+from php_cli.sensors.background import render_background
+from php_cli.sensors.ground import rasterise_ground
+from php_cli.sensors.weather import Weather
+from php_cli.world.scene import SceneState
+
+__all__ = ["RenderConfig", "compose_views", "render_views"]
+
+
+def render_views(
+    scene: SceneState,
+    rig: CameraRig,
+    weather: Weather,
+    rng: np.random.Generator,
+    config: RenderConfig | None = None,
+) -> dict[str, np.ndarray]:
+    """Render every camera of ``rig``: ``{name: (H, W, 3) uint8 RGB}``, in rig order."""
+    config = config or RenderConfig()
+    ground = rasterise_ground(scene, weather, config)
+    quads = scene_quads(scene, weather, config)
+    views = {}
+    for cam in rig:
+        image = render_background(ground, scene.ego_pose, cam, weather, config)
+        draw_quads(image, quads, scene.ego_pose, cam, weather, config)
+        if weather.rain > 0:
+            layer = _rain_bank(cam.width, cam.height, weather.rain)
+            cv2.add(image, _window(layer, cam.width, cam.height, rng), dst=image)
+        if weather.noise_sigma > 0:
+            up, down = _noise_bank(cam.width, cam.height, weather.noise_sigma)
+            oy, ox = rng.integers(0, cam.height), rng.integers(0, cam.width)
+            window = np.s_[oy : oy + cam.height, ox : ox + cam.width]
+            cv2.add(image, up[window], dst=image)
+            cv2.subtract(image, down[window], dst=image)
+        views[cam.name] = image
+    return views
+
+
+def _window(bank: np.ndarray, width: int, height: int, rng: np.random.Generator) -> np.ndarray:
+    """A random (height, width) window of a bank twice that size."""
+    oy, ox = rng.integers(0, height), rng.integers(0, width)
+    return bank[oy : oy + height, ox : ox + width]
+
+
+@lru_cache(maxsize=16)
+def _noise_bank(width: int, height: int, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gaussian sensor noise (2H, 2W, 3) [DN] split into its positive and negative parts (uint8 each).
+
+    Two saturating uint8 operations cost a tenth of one mixed-type addition.
+    """
+    rng = np.random.default_rng(7)
+    noise = np.round(rng.normal(0.0, sigma, (2 * height, 2 * width, 3)))
+    return np.clip(noise, 0, 255).astype(np.uint8), np.clip(-noise, 0, 255).astype(np.uint8)
+
+
+@lru_cache(maxsize=16)
+def _rain_bank(width: int, height: int, rain: float) -> np.ndarray:
+    """Rain streaks (2H, 2W, 3) uint8 to add to an image: slanted, faint, denser and longer with ``rain``."""
+    rng = np.random.default_rng(11)
+    w, h = 2 * width, 2 * height
+    layer = np.zeros((h, w, 3), np.uint8)
+    scale = height / 224.0
+    count = int(rain * 900 * (w * h) / (448 * 448))
+    start = rng.uniform(0, 1, (count, 2)) * [w, h]
+    length = rng.uniform(6, 18, count) * (0.6 + 0.6 * rain) * scale
+    angle = np.deg2rad(rng.normal(100.0, 4.0, count))  # mostly down, a little wind
+    end = start + length[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+    segs = np.round(np.stack([start, end], axis=1) * 16).astype(np.int32)
+    bright = rng.uniform(0, 1, count)
+    for level, sel in ((40 + 30 * rain, bright < 0.6), (70 + 40 * rain, bright >= 0.6)):
+        cv2.polylines(layer, segs[sel], False, (level, level, level * 1.05), 1, cv2.LINE_AA, 4)
+    return layer
+
+
+def compose_views(images: dict[str, np.ndarray], order: tuple[str, ...] = ("front", "left", "right", "back")) -> np.ndarray:
+    """Tile the views side by side with their names, for ``php view`` (uint8 RGB)."""
+    names = [n for n in order if n in images] + [n for n in images if n not in order]
+    h = max(images[n].shape[0] for n in names)
+    gap = 4
+    tiles = []
+    for name in names:
+        img = images[name]
+        tile = np.zeros((h, img.shape[1], 3), np.uint8)
+        tile[: img.shape[0]] = img
+        scale = max(0.35, img.shape[0] / 500.0)
+        (tw, th), base = cv2.getTextSize(name, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+        cv2.rectangle(tile, (0, 0), (tw + 8, th + base + 6), (0, 0, 0), -1)
+        cv2.putText(tile, name, (4, th + 3), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.extend([tile, np.full((h, gap, 3), 255, np.uint8)])
+    return np.concatenate(tiles[:-1], axis=1)

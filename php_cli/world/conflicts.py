@@ -1,0 +1,117 @@
+"""Where lanes conflict: crossing connectors inside a junction and lanes merging into one.
+
+Computed once per town. A :class:`Conflict` says that a vehicle on ``lane`` reaching
+``s`` [m] may meet one on ``other`` at ``other_s``; :func:`must_yield` applies the
+right-of-way rules (priority, then straight before turning, then lane id) and the
+traffic uses it before entering the lane.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from php_cli.world import geometry as geo
+from php_cli.world.town import Town
+
+
+@dataclass(frozen=True)
+class Conflict:
+    lane: int
+    s: float  # conflict point on ``lane`` [m]
+    other: int
+    other_s: float  # conflict point on ``other`` [m]
+
+
+def _turn_angle(rec) -> float:
+    h = geo.headings(rec.centre)
+    return float(abs(geo.wrap_to_pi(h[-1] - h[0])))
+
+
+class ConflictMap:
+    """All conflicts of a town, by lane."""
+
+    def __init__(self, town: Town) -> None:
+        self.town = town
+        self.by_lane: dict[int, list[Conflict]] = defaultdict(list)
+        recs = town.lanes
+        self.turning = np.array([_turn_angle(r) > np.radians(30) for r in recs])
+        # Crossings among the connectors of one junction.
+        for j in town.junctions:
+            ids = list(j.connectors)
+            lines = [shapely.LineString(recs[i].centre) for i in ids]
+            for a in range(len(ids)):
+                for b in range(a + 1, len(ids)):
+                    ra, rb = recs[ids[a]], recs[ids[b]]
+                    if set(ra.predecessors) & set(rb.predecessors) or set(ra.successors) & set(rb.successors):
+                        continue  # diverging or merging: handled below / by following
+                    if j.kind == "signalised" and self._group(ra) != self._group(rb):
+                        continue  # never green together: the phase plan separates them
+                    if not lines[a].intersects(lines[b]):
+                        continue
+                    p = lines[a].intersection(lines[b])
+                    pt = np.asarray(shapely.get_coordinates(p))[0]
+                    sa = float(lines[a].project(shapely.Point(pt)))
+                    sb = float(lines[b].project(shapely.Point(pt)))
+                    self._add(ids[a], sa, ids[b], sb)
+        # Merges: lanes sharing a successor meet at their ends.
+        preds: dict[int, list[int]] = defaultdict(list)
+        for r in recs:
+            for s in r.successors:
+                preds[s].append(r.id)
+        for _succ, ps in preds.items():
+            for a in range(len(ps)):
+                for b in range(a + 1, len(ps)):
+                    self._add(ps[a], recs[ps[a]].length, ps[b], recs[ps[b]].length)
+
+    def _group(self, rec) -> int | None:
+        """Signal group of the approach feeding a connector."""
+        for p in rec.predecessors:
+            head = self.town.lane(p).signal
+            if head is not None:
+                return self.town.signal_heads[head].group
+        return None
+
+    def _add(self, a: int, sa: float, b: int, sb: float) -> None:
+        self.by_lane[a].append(Conflict(a, sa, b, sb))
+        self.by_lane[b].append(Conflict(b, sb, a, sa))
+
+    def must_yield(self, lane: int, other: int) -> bool:
+        """Right of way between two conflicting lanes: True if ``lane`` gives way."""
+        ra, rb = self.town.lane(lane), self.town.lane(other)
+        if ra.priority != rb.priority:
+            return ra.priority < rb.priority
+        ta, tb = bool(self.turning[lane]), bool(self.turning[other])
+        if ta != tb:
+            return ta  # turning gives way to straight-on
+        return lane > other
+
+    def upstream(self, lane: int, distance: float) -> list[tuple[int, float]]:
+        """Lanes leading into ``lane`` within ``distance`` m, with the metres from their start to ``lane``'s start."""
+        out: list[tuple[int, float]] = []
+        frontier = [(lane, 0.0)]
+        seen = {lane}
+        while frontier:
+            cur, off = frontier.pop()
+            for p in self.town.lane(cur).predecessors:
+                if p in seen:
+                    continue
+                seen.add(p)
+                length = self.town.lane(p).length
+                out.append((p, off + length))
+                if off + length < distance:
+                    frontier.append((p, off + length))
+        return out
+
+
+_CACHE: dict[int, ConflictMap] = {}
+
+
+def conflicts_of(town: Town) -> ConflictMap:
+    key = id(town)
+    if key not in _CACHE:
+        _CACHE[key] = ConflictMap(town)
+    return _CACHE[key]

@@ -1,0 +1,297 @@
+"""The driving logic shared by the traffic and the expert: follow a lane path, keep gaps, yield.
+
+A driver looks along its own lane path, not only at its current lane (highway-env's
+``IDMVehicle`` searches the current lane, so vehicles on merging or crossing
+connectors see each other only once they are on the same lane):
+
+- **leaders** are whatever lies on the path ahead within half a lane: vehicles, the ego,
+  pedestrians on a crosswalk, the red stop-line wall of a light;
+- **yielding**: before entering a lane that conflicts with another (a crossing inside an
+  unsignalised junction, or two lanes merging into one), a driver without right of way
+  waits at the entry while a vehicle heading for the conflict point could get there
+  first;
+- longitudinal control is IDM (Treiber et al.) against the nearest leader or stop;
+  steering is pure pursuit on the path's centre line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from php_cli.world import geometry as geo
+from php_cli.world.conflicts import ConflictMap
+from php_cli.world.town import Town
+
+STEER_MAX = np.pi / 4  # [rad]
+ACC_MIN, ACC_MAX = -6.0, 3.0  # [m/s^2]
+
+
+@dataclass
+class DriverParams:
+    """IDM and pursuit parameters of one driver."""
+
+    accel: float = 2.0  # IDM maximum acceleration [m/s^2]
+    decel: float = 3.0  # IDM comfortable deceleration [m/s^2]
+    delta: float = 4.0  # IDM acceleration exponent
+    min_gap: float = 3.0  # jam distance, bumper to bumper [m]
+    headway: float = 1.4  # time headway [s]
+    speed_factor: float = 0.95  # desired speed / speed limit
+    lookahead_min: float = 6.0  # pure pursuit look-ahead at standstill [m]
+    lookahead_gain: float = 0.7  # look-ahead growth with speed [s]
+    yield_gap: float = 2.5  # time margin kept from a vehicle with right of way [s]
+    wheelbase: float = 2.8  # [m]
+
+
+@dataclass
+class LanePath:
+    """Where a driver is going: the lanes ahead, starting with the one it is on."""
+
+    lanes: list[int]
+    s: float = 0.0  # position on ``lanes[0]`` [m]
+    _key: tuple = field(default=(), repr=False)
+    _poly: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+    _starts: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    _cum: np.ndarray | None = field(default=None, repr=False)
+
+    def polyline(self, town: Town, count: int = 6) -> tuple[np.ndarray, np.ndarray]:
+        """Centre polyline of the next ``count`` lanes from the start of ``lanes[0]``, and each lane's start offset [m]."""
+        key = tuple(self.lanes[:count])
+        if key != self._key:
+            pieces, starts, off = [], [], 0.0
+            for lid in key:
+                rec = town.lane(lid)
+                pieces.append(rec.centre if not pieces else rec.centre[1:])
+                starts.append(off)
+                off += rec.length
+            self._poly = np.concatenate(pieces)
+            self._starts = np.array(starts)
+            self._key = key
+            self._cum = None
+        return self._poly, self._starts
+
+    def window(self, town: Town, s0: float, s1: float) -> tuple[np.ndarray, np.ndarray]:
+        """The path's centre polyline between ``s0`` and ``s1`` [m] (measured like ``s``), starting at ``s0``."""
+        poly, _ = self.polyline(town)
+        if self._cum is None or len(self._cum) != len(poly):
+            self._cum = geo.cumulative_length(poly)
+        cum = self._cum
+        i0 = max(int(np.searchsorted(cum, s0)) - 1, 0)
+        i1 = min(int(np.searchsorted(cum, s1)) + 1, len(poly))
+        pts = poly[i0:i1]
+        if len(pts) < 2:
+            pts = poly[-2:]
+            i0 = len(poly) - 2
+        head = geo.interpolate(poly, [max(s0, 0.0)])
+        rest = pts[cum[i0:i0 + len(pts)] > s0]
+        out = np.concatenate([head, rest]) if len(rest) else np.concatenate([head, poly[-1:]])
+        return out, cum
+
+    def update(self, town: Town, position: np.ndarray) -> None:
+        """Project the position on the current lane and step onto the next lanes as they end."""
+        rec = town.lane(self.lanes[0])
+        s = rec.lane.local_coordinates(position)[0]
+        while s > rec.length and len(self.lanes) > 1:
+            s -= rec.length
+            self.lanes.pop(0)
+            rec = town.lane(self.lanes[0])
+            s = rec.lane.local_coordinates(position)[0]
+        self.s = float(s)
+
+    def ahead(self, town: Town, horizon: float) -> list[tuple[int, float]]:
+        """(lane, metres from the driver to that lane's start) for lanes starting within ``horizon``."""
+        out = []
+        off = -self.s
+        for lid in self.lanes:
+            if off > horizon:
+                break
+            out.append((lid, off))
+            off += town.lane(lid).length
+        return out
+
+    def remaining(self, town: Town) -> float:
+        return sum(town.lane(lid).length for lid in self.lanes) - self.s
+
+
+@dataclass
+class Occupancy:
+    """Who is where at the start of a step, indexed for the leader search.
+
+    ``on_lane[lane]``: (s [m], half length [m], speed [m/s], vehicle) of every vehicle
+    whose path is on ``lane``; ``wall[lane]``: ``"red"``/``"yellow"`` for lanes that end
+    at a closed stop line; walkers as points.
+    """
+
+    town: Town
+    on_lane: dict[int, list[tuple[float, float, float, object]]]
+    wall: dict[int, str]
+    walker_xy: np.ndarray  # (W, 2) [m]
+    vehicles: list  # every vehicle, for lane-change gap checks
+
+    def siblings(self, lane: int) -> list[int]:
+        """Lanes branching from the same predecessors as ``lane`` (they overlap at their start)."""
+        out = []
+        for p in self.town.lane(lane).predecessors:
+            out += [s for s in self.town.lane(p).successors if s != lane]
+        return out
+
+
+def idm(v: float, v0: float, gap: float, dv: float, p: DriverParams) -> float:
+    """IDM acceleration [m/s^2] at speed ``v`` toward desired ``v0``, ``gap`` [m] to a leader closing at ``dv``."""
+    free = 1.0 - (max(v, 0.0) / max(v0, 0.1)) ** p.delta
+    if not np.isfinite(gap):
+        return p.accel * free
+    s_star = p.min_gap + max(0.0, v * p.headway + v * dv / (2.0 * np.sqrt(p.accel * p.decel)))
+    return p.accel * (free - (s_star / max(gap, 0.1)) ** 2)
+
+
+def arrival_time(distance: float, v: float, accel: float) -> float:
+    """Seconds to cover ``distance`` [m] from speed ``v`` [m/s] accelerating at ``accel`` [m/s^2]."""
+    if distance <= 0:
+        return 0.0
+    return float((-v + np.sqrt(v * v + 2.0 * accel * distance)) / accel)
+
+
+def pursuit(position: np.ndarray, heading: float, speed: float, poly: np.ndarray, s_on_poly: float,
+            p: DriverParams, length: float) -> float:
+    """Pure-pursuit steering angle [rad] toward the path point one look-ahead away.
+
+    highway-env's bicycle model turns at ``v sin(beta) / (length / 2)`` with
+    ``beta = atan(tan(delta) / 2)``, i.e. an effective wheelbase of ``length``.
+    """
+    ld = p.lookahead_min + p.lookahead_gain * speed
+    target = geo.interpolate(poly, [s_on_poly + ld])[0]
+    rel = geo.to_frame(target, np.array([position[0], position[1], heading]))
+    dist2 = max(float(rel[0] ** 2 + rel[1] ** 2), 1e-6)
+    curvature = 2.0 * rel[1] / dist2
+    return float(np.clip(np.arctan(curvature * length), -STEER_MAX, STEER_MAX))
+
+
+class Driver:
+    """Computes (steering, acceleration) for one vehicle following a :class:`LanePath`."""
+
+    def __init__(self, town: Town, conflicts: ConflictMap, params: DriverParams) -> None:
+        self.town = town
+        self.conflicts = conflicts
+        self.p = params
+
+    def desired_speed(self, path: LanePath, v: float) -> float:
+        """Speed limit ahead, previewed so the driver slows before a slower lane."""
+        p = self.p
+        best = np.inf
+        for lid, off in path.ahead(self.town, 60.0):
+            lim = self.town.lane(lid).speed_limit * p.speed_factor
+            best = min(best, lim if off <= 0 else np.sqrt(lim**2 + 2.0 * p.decel * 0.6 * off))
+        return float(best)
+
+    def leader_gap(self, me, path: LanePath, occ: Occupancy, horizon: float) -> tuple[float, float]:
+        """Gap [m] (bumper to bumper) and closing speed [m/s] to the nearest thing on the path ahead.
+
+        Vehicles are found by lane (cars on the path's lanes, and on connectors that branch
+        off a path lane's predecessor while they are still at their start); walkers by
+        geometry against the path; red and yellow stop lines by the lanes they close.
+        """
+        v = max(me.speed, 0.0)
+        best_gap, best_dv = np.inf, 0.0
+        town = self.town
+        for k, (lid, off) in enumerate(path.ahead(town, horizon)):
+            lanes = [(lid, 0.0)]
+            if k > 0:
+                lanes += [(sib, 0.0) for sib in occ.siblings(lid)]
+            for lane, _ in lanes:
+                for s_j, hl_j, v_j, obj in occ.on_lane.get(lane, ()):
+                    if obj is me:
+                        continue
+                    if lane != lid and s_j > 10.0:
+                        continue  # a sibling's car counts only while it overlaps our lane's start
+                    gap = off + s_j - hl_j - me.LENGTH / 2
+                    if off + s_j <= 0.0 or gap >= best_gap:
+                        continue
+                    best_gap, best_dv = gap, v - v_j
+            state = occ.wall.get(lid)
+            if state is not None:
+                gap = off + town.lane(lid).length - me.LENGTH / 2 - 0.5
+                if gap > -1.0:
+                    # A yellow light is run when stopping before it needs more than ~3.5 m/s^2.
+                    if not (state == "yellow" and gap < v * v / (2 * 3.5) + 1.0) and gap < best_gap:
+                        best_gap, best_dv = max(gap, 0.05), v
+        if len(occ.walker_xy):
+            gap = self._walker_gap(me, path, occ, horizon)
+            if gap < best_gap:
+                best_gap, best_dv = gap, v
+        return best_gap, best_dv
+
+    def _walker_gap(self, me, path: LanePath, occ: Occupancy, horizon: float) -> float:
+        d = np.linalg.norm(occ.walker_xy - me.position[None], axis=1)
+        near = d < horizon + 5.0
+        if not near.any():
+            return np.inf
+        poly, cum = path.window(self.town, path.s - 2.0, path.s + horizon)
+        if len(poly) < 2:
+            return np.inf
+        s_c, lat = geo.project(poly, occ.walker_xy[near])
+        hit = (np.abs(lat) < me.WIDTH / 2 + 1.0) & (s_c > 2.0 + me.LENGTH / 2)
+        if not hit.any():
+            return np.inf
+        return float(np.min(s_c[hit]) - 2.0 - me.LENGTH / 2 - 1.0)
+
+    def yield_gap(self, me, path: LanePath, claims: dict[int, list[tuple[object, float, float]]]) -> float:
+        """Distance [m] from the driver to where it must wait for a conflicting vehicle, or inf.
+
+        ``claims[lane]`` lists (vehicle, metres from it to the lane's start, its speed) for
+        every vehicle whose path runs through ``lane``. Two rules:
+
+        - whatever the priorities, never drive into a conflict point another vehicle's body
+          is on: wait before it;
+        - without right of way, wait at the entry of the conflicting lane (or before the
+          conflict point if already on it) while a vehicle could reach the conflict point
+          before this one has cleared it, plus ``yield_gap`` s.
+        """
+        p = self.p
+        v = max(me.speed, 0.0)
+        best = np.inf
+        for k, (lid, off) in enumerate(path.ahead(self.town, 45.0)):
+            for c in self.conflicts.by_lane.get(lid, ()):
+                d_me = off + c.s  # metres to the conflict point
+                if d_me < 0.0 or d_me > 60.0:
+                    continue  # passed it (clearing it now), or far away
+                must = self.conflicts.must_yield(lid, c.other)
+                t_me = arrival_time(d_me + me.LENGTH + 2.0, v, 2.0)
+                for veh, d_lane, vj in claims.get(c.other, ()):
+                    if veh is me:
+                        continue
+                    d_j = d_lane + c.other_s  # metres from j to the conflict point
+                    if d_j < -(veh.LENGTH / 2 + 3.0):
+                        continue  # j has cleared it
+                    if d_j < veh.LENGTH / 2 + 2.5:
+                        best = min(best, d_me - me.LENGTH / 2 - 3.0)  # j is on the conflict point
+                        continue
+                    if not must:
+                        continue
+                    if vj < 0.3 and d_j > 8.0:
+                        continue  # j is standing well back
+                    t_j = max(arrival_time(d_j, vj, 1.5), 0.0)
+                    if t_j < t_me + p.yield_gap:
+                        best = min(best, off - 1.0 if k > 0 else d_me - me.LENGTH / 2 - 4.0)
+        return best
+
+    def controls(self, me, path: LanePath, occ: Occupancy, claims, extra_stop: float = np.inf) -> tuple[float, float]:
+        """(steering [rad], acceleration [m/s^2]) for this step."""
+        p = self.p
+        v = max(me.speed, 0.0)
+        poly, _ = path.window(self.town, path.s, path.s + 40.0)
+        steer = pursuit(me.position, me.heading, v, poly, 0.0, p, me.LENGTH)
+        v0 = self.desired_speed(path, v)
+        horizon = max(40.0, 4.0 * v + 15.0)
+        gap, dv = self.leader_gap(me, path, occ, horizon)
+        acc = idm(v, v0, gap, dv, p)
+        stop = min(self.yield_gap(me, path, claims), extra_stop)
+        if np.isfinite(stop):
+            gap_stop = stop - me.LENGTH / 2
+            # Too late to stop comfortably before the entry: commit rather than brake into the junction.
+            if gap_stop > v * v / (2 * 5.0) - 0.5 or v < 1.0:
+                acc = min(acc, idm(v, v0, max(gap_stop, 0.1), v, p))
+        remaining = path.remaining(self.town)
+        acc = min(acc, idm(v, v0, max(remaining - me.LENGTH / 2, 0.1), v, p)) if remaining < 40.0 else acc
+        return steer, float(np.clip(acc, ACC_MIN, ACC_MAX))

@@ -1,0 +1,125 @@
+"""The ego and its privileged autopilot (the expert that records the dataset's controls).
+
+The ego is a plain kinematic ``Vehicle`` driven by ``{'steering' [rad], 'acceleration'
+[m/s^2]}``; highway-env clips nothing, so :class:`EgoVehicle` clips steering to ±pi/4,
+acceleration to [-6, 3] m/s^2 and never lets speed go below 0.
+
+The expert follows the route's explicit lane sequence with the shared
+:class:`~php_cli.world.driver.Driver` (IDM, pure pursuit, yielding, lights, walkers)
+and changes lanes where the route says, once the gap in the target lane is safe
+(MOBIL's safety criterion: the new follower never has to brake harder than
+``SAFE_DECEL``). It never leaves the route's lanes, so it never takes an opposite lane.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from highway_env.vehicle.kinematics import Vehicle
+
+from php_cli.world import geometry as geo
+from php_cli.world.driver import ACC_MAX, ACC_MIN, STEER_MAX, Driver, DriverParams, LanePath, Occupancy, idm
+from php_cli.world.routes import Route
+from php_cli.world.town import Town
+
+SAFE_DECEL = 2.0  # MOBIL safety: the new follower's braking stays under this [m/s^2]
+
+
+class EgoVehicle(Vehicle):
+    """The ego: kinematic bicycle with the project's actuator limits."""
+
+    LENGTH = 4.8
+    WIDTH = 2.0
+    HEIGHT = 1.5
+
+    def clip_actions(self) -> None:
+        super().clip_actions()
+        self.action["steering"] = float(np.clip(self.action["steering"], -STEER_MAX, STEER_MAX))
+        acc = float(np.clip(self.action["acceleration"], ACC_MIN, ACC_MAX))
+        # Braking can bring the car to a stop within the step, never into reverse.
+        self.action["acceleration"] = max(acc, -self.speed / self._dt)
+
+    def step(self, dt: float) -> None:
+        self._dt = dt
+        super().step(dt)
+        self.speed = max(self.speed, 0.0)
+
+    _dt = 0.1
+
+
+class Expert:
+    """Drives the ego along a :class:`Route`."""
+
+    def __init__(self, town: Town, route: Route, driver: Driver) -> None:
+        self.town = town
+        self.route = route
+        self.driver = driver
+        self.i = 0  # index in route.lanes of the lane the ego follows
+        self.path = LanePath(self._segment(0), route.start_s)
+
+    def _segment(self, i: int) -> list[int]:
+        """Route lanes from ``i`` up to the lane where the next lane change happens."""
+        lanes = self.route.lanes
+        out = [lanes[i]]
+        for k in range(i + 1, len(lanes)):
+            prev = self.town.lane(lanes[k - 1])
+            if lanes[k] in (prev.left_neighbour, prev.right_neighbour):
+                break
+            out.append(lanes[k])
+        return out
+
+    def _sync(self, ego) -> None:
+        """Advance the route index as the path steps onto the next lanes."""
+        before = self.path.lanes[0]
+        self.path.update(self.town, ego.position)
+        while self.route.lanes[self.i] != self.path.lanes[0] and self.i < len(self.route.lanes) - 1:
+            self.i += 1
+        if before != self.path.lanes[0]:
+            self.path.lanes = self._segment(self.i)
+
+    def pending_change(self) -> int | None:
+        """Target lane of the lane change due on the current lane, if any."""
+        lanes = self.route.lanes
+        if self.i + 1 >= len(lanes):
+            return None
+        cur = self.town.lane(lanes[self.i])
+        nxt = lanes[self.i + 1]
+        return nxt if nxt in (cur.left_neighbour, cur.right_neighbour) else None
+
+    def gap_is_safe(self, ego, target: int, occ: Occupancy) -> bool:
+        """MOBIL safety on ``target``: neither the new leader nor the new follower forces hard braking."""
+        rec = self.town.lane(target)
+        others = [o for o in occ.vehicles if o is not ego and np.linalg.norm(o.position - ego.position) < 80.0]
+        if not others:
+            return True
+        xy = np.array([o.position for o in others])
+        s_t, lat = geo.project(rec.centre, xy)
+        s_me = geo.project(rec.centre, ego.position[None])[0][0]
+        v = ego.speed
+        for k in np.flatnonzero(np.abs(lat) < rec.width / 2 + 0.8):
+            other = others[k]
+            ds = s_t[k] - s_me
+            vo = float(max(other.speed, 0.0))
+            half = other.LENGTH / 2 + ego.LENGTH / 2
+            if ds >= 0:  # the new leader
+                gap = ds - half
+                if gap < 4.0 or idm(v, v + 5.0, gap, v - vo, self.driver.p) < -SAFE_DECEL:
+                    return False
+            else:  # the new follower
+                gap = -ds - half
+                if gap < 4.0 or idm(vo, vo + 5.0, gap, vo - v, DriverParams()) < -SAFE_DECEL:
+                    return False
+        return True
+
+    def act(self, ego, occ: Occupancy, claims) -> dict:
+        self._sync(ego)
+        target = self.pending_change()
+        if target is not None and self.path.s > 2.0 and self.gap_is_safe(ego, target, occ):
+            self.i += 1
+            self.path = LanePath(self._segment(self.i), float(self.town.lane(target).lane.local_coordinates(ego.position)[0]))
+        end_stop = np.inf
+        if self.i + len(self.path.lanes) >= len(self.route.lanes):
+            # The destination: stop where the route ends on its last lane.
+            last = self.town.lane(self.route.lanes[-1])
+            end_stop = self.path.remaining(self.town) - (last.length - self.route.end_s) + 5.0
+        steer, acc = self.driver.controls(ego, self.path, occ, claims, extra_stop=end_stop)
+        return {"steering": steer, "acceleration": acc}

@@ -1,0 +1,74 @@
+"""Pedestrians crossing at the crosswalks of signalised junctions while their walk signal is on.
+
+A walker starts at one kerb in the first seconds of the junction's pedestrian phase
+(every vehicle approach is red then) and walks straight to the other kerb; vehicles
+see walkers on their path as leaders and wait for them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from highway_env.vehicle.objects import RoadObject
+
+from php_cli.world.lights import PED_WALK
+from php_cli.world.town import Crosswalk, Town
+
+START_WINDOW = 3.0  # walkers only step off the kerb in the first seconds of the walk signal [s]
+
+
+class Pedestrian(RoadObject):
+    LENGTH = 0.5
+    WIDTH = 0.6
+    HEIGHT = 1.75
+
+    def __init__(self, road, start: np.ndarray, end: np.ndarray, speed: float, crosswalk: Crosswalk) -> None:
+        d = end - start
+        super().__init__(road, start, float(np.arctan2(d[1], d[0])), speed)
+        self.end = np.asarray(end, float)
+        self.crosswalk = crosswalk
+        self.done = False
+
+    def step(self, dt: float) -> None:
+        d = self.end - self.position
+        dist = float(np.linalg.norm(d))
+        if dist <= self.speed * dt:
+            self.position = self.end.copy()
+            self.done = True
+        else:
+            self.position = self.position + d / dist * self.speed * dt
+
+
+class Pedestrians:
+    """The walkers of one episode, near the ego."""
+
+    def __init__(self, town: Town, road, rng: np.random.Generator, radius: float = 90.0, rate: float = 0.6) -> None:
+        self.town = town
+        self.road = road
+        self.rng = rng
+        self.radius = radius
+        self.rate = rate  # mean walkers per crosswalk and walk phase
+        self.walkers: list[Pedestrian] = []
+        self._started: dict[int, bool] = {}
+
+    def update(self, lights, ego_xy: np.ndarray, dt: float) -> None:
+        for cw in self.town.crosswalks:
+            mid = (cw.start + cw.end) / 2
+            if not lights.ped.get(cw.junction):
+                continue  # walkers only cross under a pedestrian phase
+            walk, left = lights.walk(cw.junction)
+            fresh = walk and left > PED_WALK - START_WINDOW
+            if walk and fresh and not self._started.get(cw.id) and np.linalg.norm(mid - ego_xy) < self.radius:
+                self._started[cw.id] = True
+                for _ in range(int(self.rng.poisson(self.rate))):
+                    a, b = (cw.start, cw.end) if self.rng.random() < 0.5 else (cw.end, cw.start)
+                    across = b - a
+                    n = np.array([-across[1], across[0]]) / max(np.linalg.norm(across), 1e-6)
+                    shift = n * self.rng.uniform(-cw.width / 3, cw.width / 3)
+                    self.walkers.append(
+                        Pedestrian(self.road, a + shift, b + shift, float(self.rng.uniform(1.1, 1.6)), cw)
+                    )
+            if not walk:
+                self._started[cw.id] = False
+        for w in self.walkers:
+            w.step(dt)
+        self.walkers = [w for w in self.walkers if not w.done and np.linalg.norm(w.position - ego_xy) < 200.0]

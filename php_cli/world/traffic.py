@@ -1,0 +1,225 @@
+"""Background traffic: cars that live in a radius around the ego, their steps and crashes.
+
+Cars are highway-env kinematic ``Vehicle`` s driven by :class:`~php_cli.world.driver.Driver`
+(IDM along the lane path, yielding at conflicts). They are spawned on free lane
+points between ``spawn_min`` and ``radius`` from the ego and removed beyond
+``despawn``, so the number of cars stepped does not grow with the town's size. Each
+car picks a random successor (seeded) whenever its path runs short. Crashed cars are
+counted and cleared after a second.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from highway_env.vehicle.kinematics import Vehicle
+
+from php_cli.world import geometry as geo
+from php_cli.world.driver import DriverParams, LanePath, Occupancy
+from php_cli.world.scene import SIGNAL_RED, SIGNAL_YELLOW
+from php_cli.world.town import Town
+
+
+@dataclass
+class TrafficConfig:
+    density: float | None = None  # cars per lane metre near the ego (None: the town's default)
+    radius: float = 110.0  # cars are kept within this distance of the ego [m]
+    spawn_min: float = 45.0  # no car appears closer than this to the ego after the start [m]
+    despawn: float = 140.0  # cars beyond this are removed [m]
+    max_cars: int = 40
+    clear_after: float = 1.0  # crashed cars disappear after this [s]
+
+
+class Car(Vehicle):
+    """A traffic car: kinematic bicycle, its own lane path, no closest-lane search per step."""
+
+    LENGTH = 4.6
+    WIDTH = 1.9
+    HEIGHT = 1.5
+
+    def __init__(self, road, town: Town, path: LanePath, speed: float, params: DriverParams) -> None:
+        rec = town.lane(path.lanes[0])
+        pos = rec.lane.position(path.s, 0.0)
+        super().__init__(road, pos, rec.lane.heading_at(path.s), speed)
+        self.town = town
+        self.path = path
+        self.params = params
+        self.crashed_at: float | None = None
+        self.lane_index = rec.index
+        self.lane = rec.lane
+
+    def on_state_update(self) -> None:
+        # The lane comes from the car's own path, not from highway-env's closest-lane scan.
+        self.path.update(self.town, self.position)
+        rec = self.town.lane(self.path.lanes[0])
+        self.lane_index, self.lane = rec.index, rec.lane
+
+    def clip_actions(self) -> None:
+        super().clip_actions()
+        # highway-env's Vehicle never stops a car from reversing: forbid negative speed.
+        self.action["acceleration"] = max(self.action["acceleration"], -self.speed / 0.1)
+
+
+def _extend(path: LanePath, town: Town, rng: np.random.Generator, metres: float = 150.0) -> None:
+    while path.remaining(town) < metres:
+        succ = town.lane(path.lanes[-1]).successors
+        if not succ:
+            break
+        path.lanes.append(int(succ[rng.integers(len(succ))]))
+
+
+class Traffic:
+    """The cars of one episode."""
+
+    def __init__(self, town: Town, road, driver_for, rng: np.random.Generator, config: TrafficConfig) -> None:
+        self.town = town
+        self.road = road
+        self.driver_for = driver_for
+        self.rng = rng
+        self.cfg = config
+        self.density = config.density if config.density is not None else town.traffic_density
+        self.cars: list[Car] = []
+        self.crash_events = 0  # car-car crashes not involving the ego
+        self.car_seconds = 0.0
+        net = town.network
+        self._pts = np.concatenate([r.centre for r in town.lanes])
+        self._pt_lane = np.concatenate([np.full(len(r.centre), r.id) for r in town.lanes])
+        self._pt_s = np.concatenate([geo.cumulative_length(r.centre) for r in town.lanes])
+        spawnable = np.array([not r.junction and r.length > 12.0 for r in town.lanes])
+        ok = spawnable[self._pt_lane] & (self._pt_s > 3.0) & (self._pt_s < net.lane_length[self._pt_lane] - 5.0)
+        self._pts, self._pt_lane, self._pt_s = self._pts[ok], self._pt_lane[ok], self._pt_s[ok]
+
+    def new_params(self) -> DriverParams:
+        r = self.rng
+        return DriverParams(
+            speed_factor=float(r.uniform(0.8, 1.0)),
+            headway=float(r.uniform(1.2, 1.8)),
+            accel=float(r.uniform(1.6, 2.4)),
+        )
+
+    def _target_count(self, centre: np.ndarray) -> int:
+        near = np.sum(np.linalg.norm(self._pts - centre[None], axis=1) < self.cfg.radius)
+        return int(min(self.cfg.max_cars, round(near * self.density)))
+
+    def populate(self, ego, ego_path_xy: np.ndarray, initial: bool) -> None:
+        """Spawn cars until the radius holds its share; ``initial`` fills from close to the ego."""
+        centre = ego.position
+        want = self._target_count(centre)
+        tries = 0
+        bodies = [c.position for c in self.cars] + [ego.position]
+        while len(self.cars) < want and tries < 3 * want + 10:
+            tries += 1
+            d = np.linalg.norm(self._pts - centre[None], axis=1)
+            lo = 25.0 if initial else self.cfg.spawn_min
+            idx = np.flatnonzero((d > lo) & (d < self.cfg.radius))
+            if len(idx) == 0:
+                return
+            k = int(idx[self.rng.integers(len(idx))])
+            pos = self._pts[k]
+            if bodies and np.min(np.linalg.norm(np.array(bodies) - pos[None], axis=1)) < 16.0:
+                continue
+            if len(ego_path_xy) and np.min(np.linalg.norm(ego_path_xy - pos[None], axis=1)) < 3.0:
+                if np.linalg.norm(pos - centre) < 50.0:
+                    continue  # never drop a car onto the ego's path right in front of it
+            lane = int(self._pt_lane[k])
+            rec = self.town.lane(lane)
+            path = LanePath([lane], float(self._pt_s[k]))
+            _extend(path, self.town, self.rng)
+            car = Car(self.road, self.town, path, speed=float(self.rng.uniform(0.5, 0.8)) * rec.speed_limit,
+                      params=self.new_params())
+            self.cars.append(car)
+            bodies.append(pos)
+
+    def despawn(self, ego, t: float) -> None:
+        keep = []
+        for c in self.cars:
+            far = np.linalg.norm(c.position - ego.position) > self.cfg.despawn
+            cleared = c.crashed_at is not None and t - c.crashed_at >= self.cfg.clear_after
+            if not (far or cleared):
+                keep.append(c)
+        self.cars = keep
+
+    def act(self, occ: Occupancy, claims, t: float) -> None:
+        for c in self.cars:
+            _extend(c.path, self.town, self.rng)
+            if c.crashed_at is not None:
+                c.action = {"steering": 0.0, "acceleration": -6.0}
+                continue
+            steer, acc = self.driver_for(c.params).controls(c, c.path, occ, claims)
+            c.action = {"steering": steer, "acceleration": acc}
+
+    def step(self, dt: float) -> None:
+        for c in self.cars:
+            c.step(dt)
+            c.speed = max(c.speed, 0.0)
+        self.car_seconds += dt * len(self.cars)
+
+    def detect_crashes(self, t: float) -> None:
+        """Mark car-car overlaps (each pair once) as crashes."""
+        cars = [c for c in self.cars]
+        if len(cars) < 2:
+            return
+        xy = np.array([c.position for c in cars])
+        d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
+        ii, jj = np.nonzero(np.triu(d < 5.5, 1))
+        for i, j in zip(ii, jj, strict=False):
+            a, b = cars[i], cars[j]
+            if boxes_overlap(a, b):
+                if a.crashed_at is None and b.crashed_at is None:
+                    self.crash_events += 1
+                for c in (a, b):
+                    if c.crashed_at is None:
+                        c.crashed_at = t
+
+
+def boxes_overlap(a, b) -> bool:
+    """Separating-axis test of two vehicles' footprints."""
+    pa = geo.box_corners(a.position, a.heading, a.LENGTH, a.WIDTH)[0]
+    pb = geo.box_corners(b.position, b.heading, b.LENGTH, b.WIDTH)[0]
+    return polygons_overlap(pa, pb)
+
+
+def polygons_overlap(pa: np.ndarray, pb: np.ndarray) -> bool:
+    for poly in (pa, pb):
+        edges = np.roll(poly, -1, axis=0) - poly
+        normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
+        a = pa @ normals.T
+        b = pb @ normals.T
+        if np.any((a.max(axis=0) < b.min(axis=0)) | (b.max(axis=0) < a.min(axis=0))):
+            return False
+    return True
+
+
+def build_occupancy(town: Town, vehicles: list, walkers: list, walls: list, light_state: np.ndarray) -> Occupancy:
+    """Index this step's vehicles by lane, the closed stop lines (the red/yellow walls) by the lanes they end."""
+    on_lane: dict[int, list] = {}
+    for v in vehicles:
+        path = getattr(v, "path", None)
+        if path is None:
+            continue
+        on_lane.setdefault(path.lanes[0], []).append((path.s, v.LENGTH / 2, max(v.speed, 0.0), v))
+        # A car near the end of its lane already overlaps the next one.
+        if len(path.lanes) > 1 and path.s > town.lane(path.lanes[0]).length - v.LENGTH:
+            nxt = path.s - town.lane(path.lanes[0]).length
+            on_lane.setdefault(path.lanes[1], []).append((nxt, v.LENGTH / 2, max(v.speed, 0.0), v))
+    wall: dict[int, str] = {}
+    for w in walls:
+        state = light_state[w.head.id]
+        if state in (SIGNAL_RED, SIGNAL_YELLOW):
+            for lane in w.head.lanes:
+                wall[lane] = "red" if state == SIGNAL_RED else "yellow"
+    xy = np.array([w.position for w in walkers], float).reshape(-1, 2)
+    return Occupancy(town, on_lane, wall, xy, list(vehicles))
+
+
+def build_claims(town: Town, movers: list, horizon: float = 80.0) -> dict[int, list]:
+    """For every lane, the vehicles whose paths run through it within ``horizon`` m."""
+    claims: dict[int, list] = {}
+    for m in movers:
+        path = getattr(m, "path", None)
+        if path is None:
+            continue
+        for lid, off in path.ahead(town, horizon):
+            claims.setdefault(lid, []).append((m, off, max(m.speed, 0.0)))
+    return claims
