@@ -13,6 +13,9 @@ COMMANDS: dict[str, str] = {
     "towns": "php_cli.cli.towns:towns",
     "info": "php_cli.cli.info:info",
     "merge": "php_cli.cli.merge:merge",
+    "gen-data": "php_cli.cli.gen_data:gen_data",
+    "view": "php_cli.cli.view:view",
+    "label": "php_cli.cli.label:label",
 }
 
 

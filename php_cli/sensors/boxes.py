@@ -1,38 +1,109 @@
-"""Things standing on the ground, as flat-shaded quads: agents' boxes and traffic lights.
+"""Things standing on the ground, as flat-shaded quads: agents and traffic lights.
 
-A frame's quads are built once in the world frame (:func:`scene_quads`), then each camera
-culls them (back faces, frustum, distance), clips the ones crossing its near plane in
-camera space, and paints them far to near (:func:`draw_quads`). Quads belong to groups
-(one agent, one traffic light); groups are sorted by distance and a group's quads by
-their ``order`` (a car's body before its cabin, a light's housing before its lamps).
+Every agent and light is a small set of boxes in its own frame, from a per-kind
+template (a car: body, cabin and four lamps; a pedestrian: legs, torso, head; a light:
+pole, housing and three lamps); lamps are boxes of zero depth that keep one face. A
+frame's quads are built once in the world frame (:func:`scene_quads`); each camera then
+culls them (back faces, frustum), clips the ones crossing its near plane in camera
+space and paints them far to near (:func:`draw_quads`): groups (one agent, one light)
+by distance, a group's quads by their template ``order``.
 """
 
 from __future__ import annotations
 
-import colorsys
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
 
-from php_cli.sensors.camera import CameraConfig, camera_from_world, ego_from_world
-from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.background import haze, headlight
+from php_cli.sensors.camera import CameraConfig, _intrinsics, camera_from_world, ego_from_world
+from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.ground import ONE, SHIFT
 from php_cli.sensors.weather import Weather
 from php_cli.world.scene import AGENT_PEDESTRIAN, AGENT_VEHICLE, SIGNAL_GREEN, SIGNAL_RED, SIGNAL_YELLOW, SceneState
 
-# Corner indices of a box's faces: base corners 0-3 (front-left, rear-left, rear-right,
-# front-right), top corners 4-7 above them.
+# A box's corners: base 0-3 (front-left, rear-left, rear-right, front-right), top 4-7 above.
+# Faces: top, bottom, front, rear, left, right.
 FACES = np.array([[4, 5, 6, 7], [0, 3, 2, 1], [0, 3, 7, 4], [1, 5, 6, 2], [0, 4, 5, 1], [3, 2, 6, 7]])
-FRONT, REAR = 2, 3
-
-GLASS = np.array([38.0, 46.0, 56.0])
-POLE = np.array([96.0, 98.0, 100.0])
-HOUSING = np.array([32.0, 34.0, 30.0])
-LAMPS = {SIGNAL_RED: (0, (255.0, 40.0, 30.0)), SIGNAL_YELLOW: (1, (255.0, 190.0, 20.0)),
-         SIGNAL_GREEN: (2, (40.0, 255.0, 110.0))}  # fmt: skip
+ALL, FRONT_ONLY, REAR_ONLY = 0b111111, 0b000100, 0b001000
 LIGHT_POLE_HEIGHT = 3.0  # the lamp housing spans 3.0-4.0 m above the ground [m]
+TRUCK_LENGTH = 6.5  # vehicles longer than this get no separate cabin [m]
+
+
+@dataclass(frozen=True)
+class Template:
+    """Boxes in a parent's frame, each value ``a + b * parent_dimension`` (dx, length along its
+    length L, dy, width along its width W, z0, z1 along its height H); colours mix the parent's
+    albedo (weight ``mix``) with a fixed one."""
+
+    dx: np.ndarray  # (K, 2)
+    dy: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    z0: np.ndarray
+    z1: np.ndarray
+    mix: np.ndarray  # (K,)
+    colour: np.ndarray  # (K, 3)
+    emissive: np.ndarray  # (K,) bool: glows at night
+    order: np.ndarray  # (K,) int
+    faces: np.ndarray  # (K,) int bit mask of FACES kept
+
+    @staticmethod
+    def of(rows: list[tuple]) -> Template:
+        """From rows ``(dx, dy, length, width, z0, z1, mix, colour, emissive, order, faces)``."""
+        cols = list(zip(*rows, strict=True))
+        pair = lambda i: np.array([v if isinstance(v, tuple) else (v, 0.0) for v in cols[i]], float)  # noqa: E731
+        return Template(pair(0), pair(1), pair(2), pair(3), pair(4), pair(5), np.array(cols[6], float),
+                        np.array(cols[7], float), np.array(cols[8], bool), np.array(cols[9]), np.array(cols[10]))  # fmt: skip
+
+
+HEAD, TAIL, GLASS = (240.0, 238.0, 220.0), (200.0, 20.0, 18.0), (38.0, 46.0, 56.0)
+_LAMPS = [  # head and tail lamps just proud of the front and rear faces, 0.3-0.42 of the height up
+    ((e * 0.02, e * 0.5), (-0.27 * s, 0.5 * s), 0.0, 0.3, (0.0, 0.3), (0.0, 0.42), 0.0, c, True, 2, f)
+    for e, c, f in ((1.0, HEAD, FRONT_ONLY), (-1.0, TAIL, REAR_ONLY))
+    for s in (-1.0, 1.0)
+]
+CAR = Template.of(
+    [
+        (0.0, 0.0, (0.0, 1.0), (0.0, 1.0), 0.0, (0.0, 0.6), 1.0, (0, 0, 0), False, 0, ALL),
+        ((0.0, -0.06), 0.0, (0.0, 0.55), (0.0, 0.9), (0.0, 0.6), (0.0, 1.0), 0.3, GLASS, False, 1, ALL),
+        *_LAMPS,
+    ]
+)
+TRUCK = Template.of([(0.0, 0.0, (0.0, 1.0), (0.0, 1.0), 0.0, (0.0, 1.0), 1.0, (0, 0, 0), False, 0, ALL), *_LAMPS])
+PEDESTRIAN = Template.of(
+    [
+        (0.0, 0.0, (0.0, 0.7), (0.0, 0.8), 0.0, (0.0, 0.47), 0.0, (50, 52, 70), False, 0, ALL),
+        (0.0, 0.0, (0.0, 1.0), (0.0, 1.0), (0.0, 0.47), (0.0, 0.86), 1.0, (0, 0, 0), False, 1, ALL),
+        (0.0, 0.0, (0.0, 0.45), (0.0, 0.45), (0.0, 0.86), (0.0, 1.0), 0.0, (205, 160, 130), False, 2, ALL),
+    ]
+)
+OBSTACLE = Template.of([(0.0, 0.0, (0.0, 1.0), (0.0, 1.0), 0.0, (0.0, 1.0), 1.0, (0, 0, 0), False, 0, ALL)])
+_TOP = LIGHT_POLE_HEIGHT + 1.0
+# A light's frame: x along the approach's driving direction, its lamps face the oncoming traffic (-x).
+# Lamp colour: the lit colour when on; ``mix`` 1 takes the per-light colour (dark or lit) instead.
+LIGHT = Template.of(
+    [
+        (0.0, 0.0, 0.14, 0.14, 0.0, LIGHT_POLE_HEIGHT, 0.0, (96, 98, 100), False, 0, ALL),
+        (0.0, 0.0, 0.32, 0.42, LIGHT_POLE_HEIGHT, _TOP, 0.0, (32, 34, 30), False, 1, ALL),
+        *[(-0.18, 0.0, 0.0, 0.26, _TOP - 0.31 - 0.32 * k, _TOP - 0.05 - 0.32 * k, 1.0, (0, 0, 0), True, 2, REAR_ONLY)
+          for k in range(3)],  # fmt: skip
+    ]
+)
+def _stack(templates: list[Template]) -> Template:
+    """Templates padded to the same number of boxes (padding keeps no face) and stacked: (T, K, ...)."""
+    k = max(len(t.mix) for t in templates)
+
+    def pad(v: np.ndarray) -> np.ndarray:
+        return np.concatenate([v, np.zeros((k - len(v), *v.shape[1:]), v.dtype)])
+
+    return Template(*(np.stack([pad(getattr(t, f)) for t in templates]) for f in Template.__dataclass_fields__))
+
+
+AGENT_TEMPLATES = _stack([CAR, TRUCK, PEDESTRIAN, OBSTACLE])  # indexed by _agent_template()
+LAMP_COLOURS = {SIGNAL_RED: (255.0, 40.0, 30.0), SIGNAL_YELLOW: (255.0, 190.0, 20.0), SIGNAL_GREEN: (40.0, 255.0, 110.0)}
 
 
 @dataclass
@@ -42,197 +113,152 @@ class Quads:
     points: np.ndarray  # (M, 4, 3) [m]
     normal: np.ndarray  # (M, 3) outward unit normal
     colour: np.ndarray  # (M, 3) RGB after lighting
-    emissive: np.ndarray  # (M,) bool, lamps that glow at night
+    emissive: np.ndarray  # (M,) bool, lamps glowing (at night)
     group: np.ndarray  # (M,) int, index into ``centre``
     order: np.ndarray  # (M,) int, painting order within a group
     centre: np.ndarray  # (G, 3) group centres [m]
+    radius: np.ndarray  # (G,) radius of a sphere about the centre holding the group [m]
 
     def __len__(self) -> int:
         return len(self.points)
 
 
-class _Builder:
-    """Collects boxes and flat lamps, then turns them into quads and lights them all at once."""
-
-    def __init__(self) -> None:
-        self.box_parts: list[tuple] = []
-        self.flat_parts: list[tuple] = []
-        self.centres: list[np.ndarray] = []
-
-    def group(self, centres: np.ndarray) -> np.ndarray:
-        first = sum(len(c) for c in self.centres)
-        self.centres.append(np.asarray(centres, dtype=float).reshape(-1, 3))
-        return first + np.arange(len(self.centres[-1]))
-
-    def boxes(self, xy, heading, length, width, z0, z1, albedo, group, order) -> None:
-        """Boxes standing on their base; ``albedo`` (B, 3), everything else (B,) or scalars."""
-        n = len(xy)
-        cols = [np.broadcast_to(np.asarray(v, float), (n,)) for v in (heading, length, width, z0, z1, group, order)]
-        self.box_parts.append((np.asarray(xy, float).reshape(n, 2), np.stack(cols, axis=1),
-                               np.broadcast_to(np.asarray(albedo, float), (n, 3))))  # fmt: skip
-
-    def flats(self, points, normal, albedo, emissive, group, order) -> None:
-        n = len(points)
-        self.flat_parts.append((np.asarray(points, float), np.asarray(normal, float),
-                                np.broadcast_to(np.asarray(albedo, float), (n, 3)),
-                                np.broadcast_to(emissive, (n,)), np.broadcast_to(group, (n,)),
-                                np.broadcast_to(order, (n,))))  # fmt: skip
-
-    def _box_quads(self) -> tuple:
-        xy = np.concatenate([p[0] for p in self.box_parts])
-        heading, length, width, z0, z1, group, order = np.concatenate([p[1] for p in self.box_parts]).T
-        albedo = np.concatenate([p[2] for p in self.box_parts])
-        n = len(xy)
-        c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
-        lx = length[:, None] / 2 * np.array([1.0, -1.0, -1.0, 1.0])
-        ly = width[:, None] / 2 * np.array([1.0, 1.0, -1.0, -1.0])
-        corners = np.empty((n, 8, 3))
-        corners[:, :4, 0] = corners[:, 4:, 0] = xy[:, :1] + c * lx - s * ly
-        corners[:, :4, 1] = corners[:, 4:, 1] = xy[:, 1:] + s * lx + c * ly
-        corners[:, :4, 2], corners[:, 4:, 2] = z0[:, None], z1[:, None]
-        normal = np.zeros((n, 6, 3))
-        normal[:, 0, 2], normal[:, 1, 2] = 1.0, -1.0
-        c, s = c[:, 0], s[:, 0]
-        normal[:, 2, 0], normal[:, 2, 1] = c, s
-        normal[:, 3, 0], normal[:, 3, 1] = -c, -s
-        normal[:, 4, 0], normal[:, 4, 1] = -s, c
-        normal[:, 5, 0], normal[:, 5, 1] = s, -c
-        six = lambda v: np.repeat(v, 6, axis=0)  # noqa: E731
-        return (corners[:, FACES].reshape(-1, 4, 3), normal.reshape(-1, 3), six(albedo), np.zeros(6 * n, bool),
-                six(group.astype(np.int64)), six(order.astype(np.int64)))  # fmt: skip
-
-    def build(self, weather: Weather, ego_pose: np.ndarray) -> Quads:
-        parts = ([self._box_quads()] if self.box_parts else []) + self.flat_parts
-        if not parts:
-            z = np.zeros(0, np.int64)
-            return Quads(np.zeros((0, 4, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, bool), z, z,
-                         np.zeros((0, 3)))  # fmt: skip
-        pts, normal, albedo, emissive, group, order = (np.concatenate(p) for p in zip(*parts, strict=True))
-        sun = weather.sun_direction()
-        light = np.asarray(weather.ambient)[None] * (0.75 + 0.25 * normal[:, 2:3])  # sky light mostly from above
-        light = light + np.asarray(weather.sun)[None] * np.maximum(normal @ sun, 0.0)[:, None]
-        if weather.night:
-            to_ego = ego_from_world(ego_pose)
-            ego_xy = pts.mean(axis=1) @ to_ego[:3, :3].T + to_ego[:3, 3]
-            facing = np.maximum(-(normal[:, :2] @ np.array([np.cos(ego_pose[2]), np.sin(ego_pose[2])])), 0.0)
-            light = light + 1.6 * headlight(ego_xy[:, :2], weather) * (0.3 + 0.7 * facing)[:, None]
-        colour = albedo * light
-        lamp = emissive & weather.night
-        colour[lamp] = albedo[lamp]
-        return Quads(pts, normal, np.clip(colour, 0, 255), lamp, group.astype(np.int64), order.astype(np.int64),
-                     np.concatenate(self.centres))  # fmt: skip
-
-
 def agent_colours(kind: np.ndarray) -> np.ndarray:
     """Distinct albedos (A, 3) per agent, from its index and kind (golden-ratio hues)."""
-    idx = np.arange(len(kind))
-    out = np.empty((len(kind), 3))
-    for i, k in zip(idx, kind, strict=True):
-        hue = (0.13 + 0.618034 * i) % 1.0
-        if k == AGENT_VEHICLE:
-            rgb = colorsys.hsv_to_rgb(hue, 0.35 + 0.4 * ((i * 7) % 3) / 2, 0.55 + 0.4 * ((i * 5) % 4) / 3)
-        elif k == AGENT_PEDESTRIAN:
-            rgb = colorsys.hsv_to_rgb(hue, 0.7, 0.8)
-        else:  # obstacles: traffic-cone orange to warning yellow
-            rgb = colorsys.hsv_to_rgb(0.05 + 0.08 * ((i * 3) % 4) / 3, 0.85, 0.95)
-        out[i] = rgb
-    return out * 255.0
+    i = np.arange(len(kind))
+    hue = (0.13 + 0.618034 * i) % 1.0
+    sat = np.where(kind == AGENT_VEHICLE, 0.35 + 0.2 * ((i * 7) % 3), 0.7)
+    val = np.where(kind == AGENT_VEHICLE, 0.55 + 0.4 * ((i * 5) % 4) / 3, 0.8)
+    obstacle = (kind != AGENT_VEHICLE) & (kind != AGENT_PEDESTRIAN)  # cone orange to warning yellow
+    hue = np.where(obstacle, 0.05 + 0.08 * ((i * 3) % 4) / 3, hue)
+    sat, val = np.where(obstacle, 0.85, sat), np.where(obstacle, 0.95, val)
+    hsv = np.stack([hue * 360.0, sat, val], axis=-1).astype(np.float32)[None]
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0].astype(float) * 255.0
+
+
+def _expand(t: Template, which: np.ndarray | None, xy, heading, length, width, height, albedo, group) -> tuple:
+    """Boxes (centre xy, heading, length, width, z0, z1, colour, emissive, order, faces, group) of
+    every parent, parent-major: from template ``t`` (K boxes), or from the stacked templates
+    ``t`` (T, K) with ``which`` (N,) picking one per parent."""
+    if which is not None:
+        t = Template(*(np.take(getattr(t, f), which, axis=0) for f in Template.__dataclass_fields__))
+        per = lambda v: v  # noqa: E731  already (N, K, ...)
+    else:
+        per = lambda v: np.broadcast_to(v, (len(xy), *v.shape))  # noqa: E731
+    k = t.mix.shape[-1]
+
+    def lin(c: np.ndarray, d: np.ndarray) -> np.ndarray:
+        c = per(c)
+        return (c[..., 0] + c[..., 1] * d[:, None]).ravel()
+
+    dx, dy = lin(t.dx, length), lin(t.dy, width)
+    c, s = np.repeat(np.cos(heading), k), np.repeat(np.sin(heading), k)
+    cxy = np.repeat(xy, k, axis=0) + np.stack([c * dx - s * dy, s * dx + c * dy], axis=-1)
+    mix = per(t.mix)[..., None]
+    colour = (mix * albedo[:, None, :] + (1 - mix) * per(t.colour)).reshape(-1, 3)
+    return (cxy, np.repeat(heading, k), lin(t.length, length), lin(t.width, width), lin(t.z0, height),
+            lin(t.z1, height), colour, per(t.emissive).ravel(), per(t.order).ravel(), per(t.faces).ravel(),
+            np.repeat(group, k))  # fmt: skip
+
+
+@lru_cache(maxsize=64)
+def _agent_colours(kind: bytes) -> np.ndarray:
+    return agent_colours(np.frombuffer(kind, np.int8))
+
+
+def _box_quads(xy, heading, length, width, z0, z1, faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kept faces of boxes as quads (M, 4, 3), their normals (M, 3) and box indices (M,)."""
+    n = len(xy)
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    lx = length[:, None] * np.array([0.5, -0.5, -0.5, 0.5])
+    ly = width[:, None] * np.array([0.5, 0.5, -0.5, -0.5])
+    corners = np.empty((n, 8, 3))
+    corners[:, :4, 0] = corners[:, 4:, 0] = xy[:, :1] + c * lx - s * ly
+    corners[:, :4, 1] = corners[:, 4:, 1] = xy[:, 1:] + s * lx + c * ly
+    corners[:, :4, 2], corners[:, 4:, 2] = z0[:, None], z1[:, None]
+    c, s = c[:, 0], s[:, 0]
+    normal = np.zeros((n, 6, 3))
+    normal[:, 0, 2], normal[:, 1, 2] = 1.0, -1.0
+    normal[:, 2, 0], normal[:, 2, 1], normal[:, 3, 0], normal[:, 3, 1] = c, s, -c, -s
+    normal[:, 4, 0], normal[:, 4, 1], normal[:, 5, 0], normal[:, 5, 1] = -s, c, s, -c
+    kept = ((faces[:, None] >> np.arange(6)) & 1).astype(bool).ravel()
+    quads = np.take(corners, FACES, axis=1).reshape(-1, 4, 3)
+    return (np.compress(kept, quads, axis=0), np.compress(kept, normal.reshape(-1, 3), axis=0),
+            np.compress(kept, np.repeat(np.arange(n), 6)))  # fmt: skip
 
 
 def scene_quads(scene: SceneState, weather: Weather, config: RenderConfig) -> Quads:
     """All agents and traffic lights within ``config.max_distance`` of the ego as lit quads."""
-    b = _Builder()
     ego = np.asarray(scene.ego_pose, dtype=float)
+    parts, centres = [], []
     agents = scene.agents
     if len(agents):
-        keep = np.hypot(*(agents.xy - ego[:2]).T) < config.max_distance
-        idx = np.flatnonzero(keep)
-        kind = agents.kind[idx]
-        xy, h = agents.xy[idx].astype(float), agents.heading[idx].astype(float)
-        ln, wd, ht = (getattr(agents, f)[idx].astype(float) for f in ("length", "width", "height"))
-        albedo = agent_colours(agents.kind)[idx]
-        groups = b.group(np.column_stack([xy, ht / 2]))
-        _vehicles(b, kind == AGENT_VEHICLE, xy, h, ln, wd, ht, albedo, groups)
-        _pedestrians(b, kind == AGENT_PEDESTRIAN, xy, h, ln, wd, ht, albedo, groups)
-        other = (kind != AGENT_VEHICLE) & (kind != AGENT_PEDESTRIAN)
-        b.boxes(xy[other], h[other], ln[other], wd[other], 0.0, ht[other], albedo[other], groups[other], 0)
-    if len(scene.lights):
-        _lights(b, scene, ego, config)
-    return b.build(weather, ego)
-
-
-def _vehicles(b: _Builder, sel, xy, h, ln, wd, ht, albedo, groups) -> None:
-    if not sel.any():
-        return
-    xy, h, ln, wd, ht, albedo, groups = xy[sel], h[sel], ln[sel], wd[sel], ht[sel], albedo[sel], groups[sel]
-    fwd = np.stack([np.cos(h), np.sin(h)], -1)
-    left = np.stack([-np.sin(h), np.cos(h)], -1)
-    truck = ln > 6.5
-    body_top = np.where(truck, ht, 0.6 * ht)
-    b.boxes(xy, h, ln, wd, 0.0, body_top, albedo, groups, 0)
-    car = ~truck
-    if car.any():  # cabin: shorter, set back, glass tinted by the body colour
-        cabin_xy = xy[car] - 0.06 * ln[car, None] * fwd[car]
-        glass = 0.3 * albedo[car] + 0.7 * GLASS
-        b.boxes(cabin_xy, h[car], 0.55 * ln[car], 0.9 * wd[car], body_top[car], ht[car], glass, groups[car], 1)
-    # Head and tail lamps: flat quads just outside the front and rear faces.
-    lamp_z0, lamp_z1 = 0.3 * np.minimum(ht, 1.6), 0.42 * np.minimum(ht, 1.6)
-    quads, normals, colours, grp = [], [], [], []
-    for end, colour in ((1.0, (240.0, 238.0, 220.0)), (-1.0, (200.0, 20.0, 18.0))):
-        centre = xy + end * (ln / 2 + 0.02)[:, None] * fwd
-        for side in (-1.0, 1.0):
-            y0, y1 = side * (wd / 2 - 0.12), side * (wd / 2 - 0.42)
-            p0, p1 = centre + y0[:, None] * left, centre + y1[:, None] * left
-            quad = np.stack([np.column_stack([p0, lamp_z0]), np.column_stack([p1, lamp_z0]),
-                             np.column_stack([p1, lamp_z1]), np.column_stack([p0, lamp_z1])], axis=1)  # fmt: skip
-            quads.append(quad)
-            normals.append(np.column_stack([end * fwd, np.zeros(len(xy))]))
-            colours.append(np.broadcast_to(colour, (len(xy), 3)))
-            grp.append(groups)
-    b.flats(np.concatenate(quads), np.concatenate(normals), np.concatenate(colours), True, np.concatenate(grp), 2)
-
-
-def _pedestrians(b: _Builder, sel, xy, h, ln, wd, ht, albedo, groups) -> None:
-    if not sel.any():
-        return
-    xy, h, ln, wd, ht, albedo, groups = xy[sel], h[sel], ln[sel], wd[sel], ht[sel], albedo[sel], groups[sel]
-    legs = np.broadcast_to([50.0, 52.0, 70.0], albedo.shape)
-    skin = np.broadcast_to([205.0, 160.0, 130.0], albedo.shape)
-    b.boxes(xy, h, 0.7 * ln, 0.8 * wd, 0.0, 0.47 * ht, legs, groups, 0)
-    b.boxes(xy, h, ln, wd, 0.47 * ht, 0.86 * ht, albedo, groups, 1)
-    b.boxes(xy, h, 0.45 * ln, 0.45 * wd, 0.86 * ht, ht, skin, groups, 2)
-
-
-def _lights(b: _Builder, scene: SceneState, ego: np.ndarray, config: RenderConfig) -> None:
-    """A pole right of each stop line and a lamp housing facing the approaching traffic."""
+        rel = agents.xy - ego[:2]
+        idx = np.flatnonzero(rel[:, 0] ** 2 + rel[:, 1] ** 2 < config.max_distance**2)
+        take = lambda v: np.take(v, idx, axis=0).astype(float)  # noqa: E731
+        kind = np.take(agents.kind, idx)
+        xy, h, ln, wd, ht = take(agents.xy), take(agents.heading), take(agents.length), take(agents.width), take(agents.height)
+        albedo = np.take(_agent_colours(np.ascontiguousarray(agents.kind, np.int8).tobytes()), idx, axis=0)
+        group = np.arange(len(idx))
+        centres.append(np.column_stack([xy, ht / 2]))
+        template = np.select([(kind == AGENT_VEHICLE) & (ln <= TRUCK_LENGTH), kind == AGENT_VEHICLE,
+                              kind == AGENT_PEDESTRIAN], [0, 1, 2], 3)  # fmt: skip
+        parts.append(_expand(AGENT_TEMPLATES, template, xy, h, ln, wd, ht, albedo, group))
     lights = scene.lights
-    h = lights.heading.astype(float)
-    fwd = np.stack([np.cos(h), np.sin(h)], -1)
-    right = np.stack([np.sin(h), -np.cos(h)], -1)
-    base = lights.xy.astype(float) + (lights.width[:, None] / 2 + 0.8) * right
-    keep = np.hypot(*(base - ego[:2]).T) < config.max_distance
-    if not keep.any():
-        return
-    base, h, fwd, right, state = base[keep], h[keep], fwd[keep], right[keep], lights.state[keep]
-    n = len(base)
-    top = LIGHT_POLE_HEIGHT + 1.0
-    groups = b.group(np.column_stack([base, np.full(n, top / 2)]))
-    b.boxes(base, h, 0.14, 0.14, 0.0, LIGHT_POLE_HEIGHT, np.broadcast_to(POLE, (n, 3)), groups, 0)
-    b.boxes(base, h, 0.32, 0.42, LIGHT_POLE_HEIGHT, top, np.broadcast_to(HOUSING, (n, 3)), groups, 1)
-    # Three lamps (red top, yellow, green bottom) on the face towards the traffic, just proud of it.
-    face = base - (0.16 + 0.02) * fwd
-    quads, colours, emissive = [], [], []
-    for signal, (slot, lit) in LAMPS.items():
-        zc = top - 0.18 - 0.32 * slot
-        on = state == signal
-        p0, p1 = face - 0.13 * right, face + 0.13 * right
-        quads.append(np.stack([np.column_stack([p0, np.full(n, zc - 0.13)]), np.column_stack([p1, np.full(n, zc - 0.13)]),
-                               np.column_stack([p1, np.full(n, zc + 0.13)]), np.column_stack([p0, np.full(n, zc + 0.13)])],
-                              axis=1))  # fmt: skip
-        colours.append(np.where(on[:, None], np.asarray(lit) * 1.6, 0.22 * np.asarray(lit) + 10.0))
-        emissive.append(on)
-    normal = np.tile(np.column_stack([-fwd, np.zeros(n)]), (3, 1))
-    b.flats(np.concatenate(quads), normal, np.concatenate(colours), np.concatenate(emissive), np.tile(groups, 3), 2)
+    if len(lights):
+        h = lights.heading.astype(float)
+        right = np.stack([np.sin(h), -np.cos(h)], axis=-1)
+        base = lights.xy.astype(float) + (lights.width[:, None] / 2 + 0.8) * right  # pole right of the stop line
+        rel = base - ego[:2]
+        sel = rel[:, 0] ** 2 + rel[:, 1] ** 2 < config.max_distance**2
+        if sel.any():
+            base, h, state = base[sel], h[sel], lights.state[sel]
+            first = sum(len(c) for c in centres)
+            centres.append(np.column_stack([base, np.full(len(base), _TOP / 2)]))
+            ones = np.ones(len(base))
+            boxes = _expand(LIGHT, None, base, h, ones, ones, ones, np.zeros((len(base), 3)), first + np.arange(len(base)))
+            # Per-light lamp colours: the lit one bright, the others dark glass tinted by their colour.
+            lamp_rgb = np.zeros((len(base), len(LIGHT.mix), 3))
+            lit = np.zeros((len(base), len(LIGHT.mix)), bool)
+            for k, signal in enumerate((SIGNAL_RED, SIGNAL_YELLOW, SIGNAL_GREEN)):
+                on = state == signal
+                rgb = np.asarray(LAMP_COLOURS[signal])
+                lamp_rgb[:, 2 + k] = np.where(on[:, None], rgb * 1.6, 0.22 * rgb + 10.0)
+                lit[:, 2 + k] = on
+            colour = boxes[6] + lamp_rgb.reshape(-1, 3)  # lamps have mix 1 with a zero parent albedo
+            parts.append(boxes[:6] + (colour, boxes[7] & lit.ravel()) + boxes[8:])
+    if not parts:
+        z = np.zeros(0, np.int64)
+        return Quads(np.zeros((0, 4, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, bool), z, z, np.zeros((0, 3)),
+                     np.zeros(0))  # fmt: skip
+    cxy, heading, length, width, z0, z1, colour, emissive, order, faces, group = (
+        np.concatenate(p) for p in zip(*parts, strict=True)
+    )
+    pts, normal, box = _box_quads(cxy, heading, length, width, z0, z1, faces)
+    albedo, emissive, group = np.take(colour, box, axis=0), np.take(emissive, box), np.take(group, box)
+    centre = np.concatenate(centres)
+    # Bounding radius per group: the farthest quad corner from its centre.
+    gap = pts - np.take(centre, group, axis=0)[:, None, :]
+    reach = np.sqrt(np.einsum("ijk,ijk->ij", gap, gap).max(axis=1))
+    radius = np.zeros(len(centre))
+    np.maximum.at(radius, group, reach)
+    return Quads(pts, normal, _light(pts, normal, albedo, emissive, weather, ego), emissive & weather.night, group,
+                 np.take(order, box), centre, radius)  # fmt: skip
+
+
+def _light(pts, normal, albedo, emissive, weather: Weather, ego: np.ndarray) -> np.ndarray:
+    """Lambertian shading: sky light (mostly from above), the sun, the ego's headlights at night."""
+    light = np.asarray(weather.ambient)[None] * (0.75 + 0.25 * normal[:, 2:3])
+    light = light + np.asarray(weather.sun)[None] * np.maximum(normal @ weather.sun_direction(), 0.0)[:, None]
+    if weather.night:
+        to_ego = ego_from_world(ego)
+        ego_xy = pts.mean(axis=1) @ to_ego[:3, :3].T + to_ego[:3, 3]
+        facing = np.maximum(-(normal[:, :2] @ np.array([np.cos(ego[2]), np.sin(ego[2])])), 0.0)
+        light = light + 1.6 * headlight(ego_xy[:, :2], weather) * (0.3 + 0.7 * facing)[:, None]
+    colour = albedo * light
+    if weather.night:
+        colour[emissive] = albedo[emissive]
+    return np.clip(colour, 0, 255)
 
 
 def _clip_near(poly: np.ndarray, near: float) -> np.ndarray:
@@ -244,62 +270,76 @@ def _clip_near(poly: np.ndarray, near: float) -> np.ndarray:
         if ina:
             out.append(a)
         if ina != inb:
-            t = (near - a[2]) / (b[2] - a[2])
-            out.append(a + t * (b - a))
+            out.append(a + (near - a[2]) / (b[2] - a[2]) * (b - a))
     return np.array(out)
 
 
 def draw_quads(image: np.ndarray, quads: Quads, ego_pose: np.ndarray, cam: CameraConfig, weather: Weather,
                config: RenderConfig) -> None:  # fmt: skip
-    """Paint the quads ``cam`` sees onto its image, far to near, clipped at the near plane."""
+    """Paint the quads ``cam`` sees onto its image, far to near, clipped at the near plane.
+
+    Groups whose bounding sphere lies outside the view frustum go first, then back faces
+    and quads wholly outside; quads smaller than half a pixel are skipped, lamps aside.
+    """
     if not len(quads):
         return
     m = camera_from_world(ego_pose, cam)
-    cam_pos = np.linalg.inv(m)[:3, 3]
-    pts = quads.points
-    facing = np.einsum("ij,ij->i", quads.normal, cam_pos - pts[:, 0]) > 1e-6
-    pc = pts @ m[:3, :3].T + m[:3, 3]  # (M, 4, 3) camera frame
-    x, y, z = pc[..., 0], pc[..., 1], pc[..., 2]
+    rot, trans = m[:3, :3], m[:3, 3]
+    cam_pos = -rot.T @ trans
     f, hw, hh = cam.focal, cam.width / 2 + 1, cam.height / 2 + 1
-    outside = (
-        (z < config.near).all(1)
-        | (f * x > hw * z).all(1)
-        | (f * x < -hw * z).all(1)
-        | (f * y > hh * z).all(1)
-        | (f * y < -hh * z).all(1)
-    )
-    vis = np.flatnonzero(facing & ~outside)
-    if not len(vis):
+    # Frustum planes through the camera centre: n . p > 0 outside (right, left, bottom, top), and near.
+    planes = np.array([[f, 0, -hw], [-f, 0, -hw], [0, f, -hh], [0, -f, -hh]]) / np.hypot(f, [hw, hw, hh, hh])[:, None]
+    gc = quads.centre @ rot.T + trans
+    out = (gc @ planes.T > quads.radius[:, None]).any(axis=1) | (gc[:, 2] < config.near - quads.radius)
+    sel = np.flatnonzero(~np.take(out, quads.group))
+    if not len(sel):
         return
-    gdist = np.linalg.norm(quads.centre - cam_pos, axis=1)
-    vis = vis[np.lexsort((quads.order[vis], -gdist[quads.group[vis]]))]
-    # Fog by each quad's own distance; lamps shine through it more.
-    dist = np.linalg.norm(pc[vis].mean(axis=1), axis=1)
-    fog = haze(dist, weather, config) * np.where(quads.emissive[vis], 0.5, 1.0)
-    colour = quads.colour[vis] * (1 - fog[:, None]) + fog[:, None] * np.asarray(weather.fog_colour)
-    k = cam.intrinsics()
-    inside = (z[vis] >= config.near).all(1)
+    pts = np.take(quads.points, sel, axis=0)
+    normal = np.take(quads.normal, sel, axis=0)
+    facing = np.einsum("ij,ij->i", normal, cam_pos - pts[:, 0]) > 1e-6
+    sel, pts = sel[facing], np.compress(facing, pts, axis=0)
+    if not len(sel):
+        return
+    pc = (pts.reshape(-1, 3) @ rot.T + trans).reshape(-1, 4, 3)  # camera frame
+    z = pc[..., 2]
+    inside = z.min(axis=1) >= config.near
     with np.errstate(divide="ignore", invalid="ignore"):
-        uv = np.stack([k[0, 0] * x[vis] / z[vis] + k[0, 2], k[1, 1] * y[vis] / z[vis] + k[1, 2]], axis=-1)
-    fixed = np.round(np.clip(np.nan_to_num(uv), -1e6, 1e6) * ONE).astype(np.int32)
+        uv = pc[..., :2] / np.where(inside[:, None], z, 1.0)[..., None] * f + _intrinsics(cam)[:2, 2]
+    # Shoelace area [px^2]; quads crossing the near plane always count as large.
+    u, v = uv[..., 0], uv[..., 1]
+    area = 0.5 * np.abs((u[:, 0] - u[:, 2]) * (v[:, 1] - v[:, 3]) - (u[:, 1] - u[:, 3]) * (v[:, 0] - v[:, 2]))
+    emissive = np.take(quads.emissive, sel)
+    keep = (area >= 0.5) | ~inside | emissive
+    if not keep.all():
+        sel, pc, uv, inside, emissive = sel[keep], pc[keep], uv[keep], inside[keep], emissive[keep]
+    if not len(sel):
+        return
+    gap = quads.centre - cam_pos
+    gdist = np.einsum("ij,ij->i", gap, gap)
+    order = np.lexsort((np.take(quads.order, sel), -np.take(gdist, np.take(quads.group, sel))))
+    sel, pc, uv, inside, emissive = sel[order], pc[order], uv[order], inside[order], emissive[order]
+    # Fog by each quad's own distance; lamps shine through it more.
+    mid = pc.mean(axis=1)
+    fog = haze(np.sqrt(np.einsum("ij,ij->i", mid, mid)), weather, config) * np.where(emissive, 0.5, 1.0)
+    colour = np.take(quads.colour, sel, axis=0) * (1 - fog[:, None]) + fog[:, None] * np.asarray(weather.fog_colour)
+    fixed = np.round(np.clip(uv, -1e6, 1e6) * ONE).astype(np.int32)
     aa = cv2.LINE_AA if config.antialias else cv2.LINE_8
-    glow = weather.night and quads.emissive[vis].any()
-    if glow:
-        halo = np.zeros_like(image)
-    for j, (q, col) in enumerate(zip(vis, colour.tolist(), strict=True)):
-        if inside[j]:
+    glow = weather.night and bool(emissive.any())
+    halo = np.zeros_like(image) if glow else None
+    k = _intrinsics(cam)
+    for j, (col, ok, lamp) in enumerate(zip(colour.tolist(), inside.tolist(), emissive.tolist(), strict=True)):
+        if ok:
             poly = fixed[j]
         else:
-            clipped = _clip_near(pc[q], config.near)
+            clipped = _clip_near(pc[j], config.near)
             if len(clipped) < 3:
                 continue
             proj = clipped @ k.T
             poly = np.round(np.clip(proj[:, :2] / proj[:, 2:], -1e6, 1e6) * ONE).astype(np.int32)
         cv2.fillConvexPoly(image, poly, col, aa, SHIFT)
-        if glow and quads.emissive[q]:
-            c = poly.mean(axis=0) / ONE
-            r = max(2.0, 2.2 * float(np.ptp(poly[:, 0])) / ONE)
-            cv2.circle(halo, (int(c[0]), int(c[1])), int(r), [0.35 * v for v in col], -1, cv2.LINE_AA)
-            cv2.circle(halo, (int(c[0]), int(c[1])), int(r * 0.6), [0.35 * v for v in col], -1, cv2.LINE_AA)
+        if glow and lamp:
+            cu, cv_ = poly.mean(axis=0) / ONE
+            r = 1.0 + 1.2 * float(np.ptp(poly[:, 0])) / ONE
+            cv2.circle(halo, (int(cu), int(cv_)), int(r), [0.25 * c for c in col], -1, cv2.LINE_AA)
     if glow:
         cv2.add(image, halo, dst=image)

@@ -9,9 +9,10 @@ from dataclasses import asdict, dataclass
 class RenderConfig:
     max_distance: float = 90.0  # boxes and lights farther than this from the ego are culled [m]
     ground_range: float = 80.0  # half-size of the square ground texture around the ego [m]
-    ground_resolution: float = 0.25  # its resolution [m/px]
-    near_range: float = 14.0  # half-size of the fine ground texture used for the nearest rows [m]
-    near_resolution: float = 0.05  # [m/px]
+    ground_resolution: float = 0.32  # its resolution [m/px]
+    near_range: float = 13.0  # half-size of the fine ground texture used for the nearest rows [m]
+    near_resolution: float = 0.065  # [m/px]
+    shadow_distance: float = 45.0  # agents farther than this from the ego cast no shadow [m]
     haze_start: float = 0.45  # distance haze starts at this fraction of ground_range, total at ground_range
     near: float = 0.05  # near clipping plane [m]
     dash_length: float = 3.0  # STRIPED markings: painted length [m]

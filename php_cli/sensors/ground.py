@@ -33,7 +33,9 @@ ROAD = (86.0, 86.0, 90.0)
 WHITE = (228.0, 228.0, 222.0)
 YELLOW = (222.0, 178.0, 58.0)
 SOLID = (LineType.CONTINUOUS, LineType.CONTINUOUS_LINE)
-TILE_PERIOD = 64.0  # the ground's blotches repeat every this many metres [m]
+PUDDLE_VERTICES = 10
+PUDDLE_SPACING = 14.0  # one puddle per this many metres of lane, on average [m]
+TILE_PERIOD = 41.6  # the ground's blotches repeat every this many metres (a whole number of texels) [m]
 
 
 def wet(colour: tuple[float, float, float], weather: Weather, darken: float) -> tuple[float, float, float]:
@@ -73,16 +75,12 @@ class _Pieces:
     box: np.ndarray  # (K, 4) xmin, ymin, xmax, ymax [m]
 
     @staticmethod
-    def of(points: np.ndarray, offsets: np.ndarray) -> _Pieces:
-        starts = offsets[:-1]
-        box = np.concatenate(
-            [np.minimum.reduceat(points, starts, axis=0), np.maximum.reduceat(points, starts, axis=0)], axis=1
-        ) if len(starts) else np.zeros((0, 4))  # fmt: skip
-        return _Pieces(points, np.stack([starts, offsets[1:]], axis=1), box)
-
-    def visible(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        b = self.box
-        return np.flatnonzero((b[:, 0] < hi[0]) & (b[:, 2] > lo[0]) & (b[:, 1] < hi[1]) & (b[:, 3] > lo[1]))
+    def join(arrays: list[np.ndarray], boxes: list[np.ndarray]) -> _Pieces:
+        if not arrays:
+            return _Pieces(np.zeros((0, 2)), np.zeros((0, 2), np.int64), np.zeros((0, 4)))
+        ends = np.cumsum([len(a) for a in arrays])
+        spans = np.column_stack([np.concatenate([[0], ends[:-1]]), ends])
+        return _Pieces(np.concatenate(arrays), spans, np.array(boxes))
 
 
 @dataclass
@@ -91,115 +89,249 @@ class GroundShapes:
 
     pavement: _Pieces  # rings
     road: _Pieces  # rings, one per lane
-    white: _Pieces  # solid right edges (polylines)
-    yellow: _Pieces  # solid left edges (polylines)
+    white: _Pieces  # solid right edges
+    yellow: _Pieces  # solid left edges: they border oncoming traffic or the road's left side
     dashes: np.ndarray  # (D, 2, 2) segments
+    puddles: np.ndarray  # (U, PUDDLE_VERTICES, 2)
     paint: np.ndarray  # (Q, 4, 2) zebra bars and stop lines
     shadows: np.ndarray  # (A, V, 2) point sets whose hulls are the agents' shadows
     shadow_xy: np.ndarray  # (A, 2) where to sample the ground colour a shadow darkens
     shade: np.ndarray  # (3,) shadow darkening factor
 
 
-def _ragged_select(points: np.ndarray, offsets: np.ndarray, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The pieces ``keep`` of a ragged array, concatenated, and their new offsets."""
-    n = np.diff(offsets)
-    return points[np.repeat(keep, n)], np.concatenate([[0], np.cumsum(n[keep])]).astype(np.int64)
+@dataclass(frozen=True)
+class _LaneShape:
+    """One lane's ground shapes (world frame), cached across frames: towns are static."""
+
+    road: np.ndarray  # (R, 2) ring
+    box: np.ndarray  # (4,) bounds of the road ring
+    pavement: tuple[tuple[np.ndarray, np.ndarray], ...]  # (ring, bounds) per paved side
+    white: np.ndarray | None  # right edge polyline if solid
+    yellow: np.ndarray | None  # left edge polyline if solid
+    dashes: np.ndarray  # (K, 2, 2)
+    puddles: np.ndarray  # (Q, PUDDLE_VERTICES, 2), shown on wet roads
+
+
+# Per config, lane key -> shape. Keys carry the lane's id, size, edge end points, width and
+# line types, so a lane of another town or a changed lane never matches a stale entry.
+_LANE_SHAPES: dict[tuple, dict[tuple, _LaneShape]] = {}
+_LANE_CACHE_SIZE = 20000
+
+# Gathers use np.take / np.compress: on this stack they are several times faster than
+# fancy or boolean indexing of 2-D arrays.
 
 
 def _rings(a: np.ndarray, b: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Closed rings ``a[i] + reversed(b[i])`` of the ragged pieces; returns ring points and offsets."""
+    """Closed rings ``a[i] + reversed(b[i])`` of ragged pieces ``offsets[i]:offsets[i+1]`` (none empty):
+    their points (ring i at ``2 offsets[i]:2 offsets[i+1]``) and bounds (K, 4)."""
     n = np.diff(offsets)
-    total = int(n.sum())
-    piece_start = np.repeat(offsets[:-1], n)
-    pos = np.arange(total) - piece_start  # index within each piece
-    ring_start = 2 * piece_start
-    rep_n = np.repeat(n, n)
-    out = np.empty((2 * total, 2))
-    out[ring_start + pos] = a
-    out[ring_start + rep_n + pos] = b[piece_start + rep_n - 1 - pos]
-    return out, 2 * offsets
+    total = len(a)
+    piece = np.repeat(np.arange(len(n)), 2 * n)
+    pos = np.arange(2 * total) - np.repeat(2 * offsets[:-1], 2 * n)  # 0 .. 2 n_i - 1 within each ring
+    start, count = np.take(offsets, piece), np.take(n, piece)
+    src = np.where(pos < count, start + pos, total + start + 2 * count - 1 - pos)
+    ring = np.take(np.concatenate([a, b]), src, axis=0)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    box = np.concatenate([np.minimum.reduceat(lo, offsets[:-1]), np.maximum.reduceat(hi, offsets[:-1])], axis=1)
+    return ring, box
 
 
-def _dashes(edge: np.ndarray, offsets: np.ndarray, on: float, off: float) -> np.ndarray:
-    """(K, 2, 2) dash segments along ragged polylines, ``on`` painted then ``off`` blank from each start [m]."""
+def _dashes(edge: np.ndarray, offsets: np.ndarray, dashed: np.ndarray, on: float, off: float) -> tuple:
+    """Dash segments (K, 2, 2) along the ``dashed`` ragged polylines, ``on`` painted then ``off``
+    blank from each start [m], and the piece (K,) each belongs to."""
     n = np.diff(offsets)
-    seg = np.linalg.norm(np.diff(edge, axis=0), axis=1)
+    d = np.diff(edge, axis=0)
+    seg = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
     seg[offsets[1:-1] - 1] = 0.0  # no length across a piece boundary
     cum = np.concatenate([[0.0], np.cumsum(seg)])
-    base = cum[offsets[:-1]]
-    length = cum[offsets[1:] - 1] - base
+    base = np.take(cum, offsets[:-1])
+    length = np.take(cum, offsets[1:] - 1) - base
     # Each piece lives on its own stretch of one monotonic axis so a single np.interp serves all.
     gap = 1e6
-    axis = cum - np.repeat(base, n) + np.repeat(np.arange(len(n)) * gap, n)
-    count = np.floor(length / (on + off)).astype(np.int64) + 1
+    axis = cum - np.repeat(base - np.arange(len(n)) * gap, n)
+    count = np.where(dashed, np.floor(length / (on + off)).astype(np.int64) + 1, 0)
     piece = np.repeat(np.arange(len(n)), count)
     s0 = (np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)) * (on + off)
-    s1 = np.minimum(s0 + on, length[piece])
+    s1 = np.minimum(s0 + on, np.take(length, piece))
     keep = s1 > s0 + 0.2
-    q = np.concatenate([s0[keep], s1[keep]]) + np.tile(piece[keep] * gap, 2)
+    piece = np.compress(keep, piece)
+    q = np.concatenate([np.compress(keep, s0), np.compress(keep, s1)]) + np.tile(piece * gap, 2)
     pts = np.stack([np.interp(q, axis, edge[:, 0]), np.interp(q, axis, edge[:, 1])], axis=-1)
-    m = int(keep.sum())
-    return np.stack([pts[:m], pts[m:]], axis=1)
+    m = len(piece)
+    return np.stack([pts[:m], pts[m:]], axis=1), piece
 
 
-_NO_PIECES = _Pieces(np.zeros((0, 2)), np.zeros((0, 2), np.int64), np.zeros((0, 4)))
+def _simplify(centre: np.ndarray, offsets: np.ndarray, max_step: float = 8.0, max_turn: float = 0.06) -> np.ndarray:
+    """Mask of the vertices of ragged polylines worth drawing: each piece's ends, and one vertex
+    whenever the piece has run ``max_step`` m or turned ``max_turn`` rad since the last kept one
+    (a chord then strays at most ~2 cm from the curve)."""
+    d = np.diff(centre, axis=0).astype(float)
+    dx, dy = d[:, 0], d[:, 1]
+    seg = np.sqrt(dx * dx + dy * dy) + 1e-9
+    # sin of the turn at each inner vertex (lanes never fold back, so it stands for the angle)
+    turn = np.abs(dx[:-1] * dy[1:] - dy[:-1] * dx[1:]) / (seg[:-1] * seg[1:])
+    cost = seg[1:] * (1.0 / max_step) + turn * (1.0 / max_turn)  # from inner vertex i to i+1
+    quantum = np.floor(np.cumsum(cost))
+    keep = np.ones(len(centre), bool)
+    keep[2:-1] = quantum[1:] != quantum[:-1]
+    keep[offsets[:-1]] = True
+    keep[offsets[1:] - 1] = True
+    return keep
+
+
+def _lane_keys(lanes, offsets: np.ndarray) -> list[tuple]:
+    first = np.take(lanes.left, offsets[:-1], axis=0, mode="clip")  # empty lanes: any point, never used
+    last = np.take(lanes.right, offsets[1:] - 1, axis=0, mode="clip")
+    cols = (lanes.ids, np.diff(offsets), lanes.width, lanes.line_right, lanes.line_left, lanes.junction,
+            first[:, 0], first[:, 1], last[:, 0], last[:, 1])  # fmt: skip
+    return list(zip(*(c.tolist() for c in cols), strict=True))
+
+
+def lane_shapes(lanes, config: RenderConfig) -> list[_LaneShape]:
+    """Every lane's ground shapes (lanes of fewer than two points have none), from the cache when seen before."""
+    if not len(lanes.centre):
+        return []
+    offsets = lanes.offsets.astype(np.int64)
+    cache = _LANE_SHAPES.setdefault((config.sidewalk_width, config.dash_length, config.dash_gap), {})
+    valid = np.diff(offsets) > 1
+    keys = _lane_keys(lanes, offsets)
+    missing = np.array([v and k not in cache for k, v in zip(keys, valid.tolist(), strict=True)], bool)
+    if missing.any():
+        if len(cache) > _LANE_CACHE_SIZE:
+            cache.clear()
+        for i, shape in zip(np.flatnonzero(missing).tolist(), _build_lane_shapes(lanes, offsets, missing, config),
+                            strict=True):  # fmt: skip
+            cache[keys[i]] = shape
+    return [cache[k] for k, v in zip(keys, valid.tolist(), strict=True) if v]
+
+
+def _build_lane_shapes(lanes, offsets: np.ndarray, keep: np.ndarray, config: RenderConfig) -> list[_LaneShape]:
+    """Shapes of the ``keep`` lanes, vectorised over them."""
+    pts = np.repeat(keep, np.diff(offsets)) & _simplify(lanes.centre, offsets)
+    left = np.compress(pts, lanes.left, axis=0).astype(float)
+    right = np.compress(pts, lanes.right, axis=0).astype(float)
+    n = np.add.reduceat(pts, offsets[:-1])[keep]
+    off = np.concatenate([[0], np.cumsum(n)])
+    count, total = len(n), int(off[-1])
+    lr, ll, junction = lanes.line_right[keep], lanes.line_left[keep], lanes.junction[keep]
+    # Pavement strips outside the road's solid edges; the road drawn next covers those on medians.
+    out = (left - right) * (config.sidewalk_width / np.maximum(np.repeat(lanes.width[keep], n), 1e-3))[:, None]
+    ring, box = _rings(
+        np.concatenate([left, right, left]),
+        np.concatenate([right, right - out, left + out]),
+        np.concatenate([off, off[1:] + total, off[1:] + 2 * total]),
+    )
+    solid_r = ((lr == LineType.CONTINUOUS) | (lr == LineType.CONTINUOUS_LINE)).tolist()
+    solid_l = ((ll == LineType.CONTINUOUS) | (ll == LineType.CONTINUOUS_LINE)).tolist()
+    dashed = np.concatenate([lr == LineType.STRIPED, ll == LineType.STRIPED])
+    dashes, piece = np.zeros((0, 2, 2)), np.zeros(0, np.int64)
+    if dashed.any():
+        edge_points = np.concatenate([right, left])
+        dashes, piece = _dashes(edge_points, np.concatenate([off, off[1:] + total]), dashed,
+                                config.dash_length, config.dash_gap)  # fmt: skip
+    lane_of_dash = piece % count
+    dash_split = np.searchsorted(lane_of_dash, np.arange(count + 1)) if len(piece) else np.zeros(count + 1, int)
+    order = np.argsort(lane_of_dash, kind="stable")
+    dashes = np.take(dashes, order, axis=0)
+    o, junction = off.tolist(), junction.tolist()
+    ids = lanes.ids[keep].tolist()
+    shapes = []
+    for i in range(count):
+        a, b = o[i], o[i + 1]
+        paved = []
+        for side, solid in ((1, solid_r[i]), (2, solid_l[i])):
+            if solid and not junction[i]:
+                paved.append((ring[2 * (a + side * total) : 2 * (b + side * total)], box[side * count + i]))
+        shapes.append(
+            _LaneShape(
+                road=ring[2 * a : 2 * b],
+                box=box[i],
+                pavement=tuple(paved),
+                white=right[a:b] if solid_r[i] else None,
+                yellow=left[a:b] if solid_l[i] else None,
+                dashes=dashes[dash_split[i] : dash_split[i + 1]],
+                puddles=_puddles(left[o[i] : o[i + 1]], right[o[i] : o[i + 1]], ids[i]),
+            )
+        )
+    return shapes
+
+
+def _puddles(left: np.ndarray, right: np.ndarray, lane_id: int) -> np.ndarray:
+    """Flat puddle polygons scattered on a lane, the same for the lane every time."""
+    centre = (left + right) / 2
+    d = np.diff(centre, axis=0)
+    seg = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    count = int(cum[-1] / PUDDLE_SPACING)
+    if count < 1:
+        return np.zeros((0, PUDDLE_VERTICES, 2))
+    rng = np.random.default_rng([lane_id, len(left), 90210])
+    s = np.sort(rng.uniform(1.0, cum[-1] - 1.0, count))
+    at = np.stack([np.interp(s, cum, centre[:, 0]), np.interp(s, cum, centre[:, 1])], axis=-1)
+    j = np.clip(np.searchsorted(cum, s) - 1, 0, len(d) - 1)
+    along = d[j] / np.maximum(seg[j], 1e-9)[:, None]
+    across = np.stack([-along[:, 1], along[:, 0]], axis=-1)
+    half_width = np.sqrt(np.sum((left[j] - right[j]) ** 2, axis=1)) / 2
+    at = at + across * (rng.uniform(-1, 1, count) * np.maximum(half_width - 0.8, 0.0))[:, None]
+    a, b = rng.uniform(0.5, 1.8, count), rng.uniform(0.3, 0.9, count)  # semi-axes [m]
+    t = np.linspace(0, 2 * np.pi, PUDDLE_VERTICES, endpoint=False)
+    wobble = 1.0 + 0.18 * np.sin(3 * t[None] + rng.uniform(0, 6.3, count)[:, None])
+    u, v = a[:, None] * np.cos(t) * wobble, b[:, None] * np.sin(t) * wobble
+    return at[:, None, :] + u[..., None] * along[:, None, :] + v[..., None] * across[:, None, :]
+
+
+_ASSEMBLED: dict[tuple, tuple] = {}  # the lane part of GroundShapes for a recent lane set
 
 
 def ground_shapes(scene: SceneState, weather: Weather, config: RenderConfig) -> GroundShapes:
-    """Build the frame's ground shapes within ``config.ground_range`` of the ego."""
-    ego = np.asarray(scene.ego_pose[:2], dtype=float)
+    """Build the frame's ground shapes (the static part comes from caches keyed by content)."""
     lanes = scene.lanes
-    pavement = road = white = yellow = _NO_PIECES
-    dashes = np.zeros((0, 2, 2))
-    if len(lanes.centre):
-        offsets = lanes.offsets.astype(np.int64)
-        n = np.diff(offsets)
-        reach = config.ground_range + float(np.max(lanes.width)) + config.sidewalk_width
-        inside = np.max(np.abs(lanes.centre - ego), axis=1) < reach
-        keep = (n > 1) & np.logical_or.reduceat(inside, np.minimum(offsets[:-1], len(inside) - 1))
-        if keep.any():
-            pavement, road, white, yellow, dashes = _lane_shapes(lanes, offsets, keep, config)
-    paint = _paint(scene, config)
+    key = (config, tuple(_lane_keys(lanes, lanes.offsets.astype(np.int64)))) if len(lanes.centre) else None
+    part = _ASSEMBLED.get(key)
+    if part is None:
+        part = _assemble(lane_shapes(lanes, config))
+        if len(_ASSEMBLED) > 8:
+            _ASSEMBLED.clear()
+        _ASSEMBLED[key] = part
     shadows, shadow_xy, shade = _shadows(scene, weather, config)
-    return GroundShapes(pavement, road, white, yellow, dashes, paint, shadows, shadow_xy, shade)
+    return GroundShapes(*part, paint=_paint(scene, config), shadows=shadows, shadow_xy=shadow_xy, shade=shade)
 
 
-def _lane_shapes(lanes, offsets: np.ndarray, keep: np.ndarray, config: RenderConfig) -> tuple:
-    pts = np.repeat(keep, np.diff(offsets))
-    left, right = lanes.left[pts].astype(float), lanes.right[pts].astype(float)
-    off = np.concatenate([[0], np.cumsum(np.diff(offsets)[keep])]).astype(np.int64)
-    n = np.diff(off)
-    width = lanes.width[keep].astype(float)
-    lr, ll, junction = lanes.line_right[keep], lanes.line_left[keep], lanes.junction[keep]
-    road = _Pieces.of(*_rings(left, right, off))
+def _assemble(shapes: list[_LaneShape]) -> tuple:
+    pavement = [p for s in shapes for p in s.pavement]
+    dashes = [s.dashes for s in shapes if len(s.dashes)]
+    puddles = [s.puddles for s in shapes if len(s.puddles)]
+    white = [s for s in shapes if s.white is not None]
+    yellow = [s for s in shapes if s.yellow is not None]
+    return (
+        _Pieces.join([p[0] for p in pavement], [p[1] for p in pavement]),
+        _Pieces.join([s.road for s in shapes], [s.box for s in shapes]),
+        _Pieces.join([s.white for s in white], [s.box for s in white]),
+        _Pieces.join([s.yellow for s in yellow], [s.box for s in yellow]),
+        np.concatenate(dashes) if dashes else np.zeros((0, 2, 2)),
+        np.concatenate(puddles) if puddles else np.zeros((0, PUDDLE_VERTICES, 2)),
+    )
 
-    # Pavement strips outside the road's solid edges; the road drawn next covers those on medians.
-    out = (left - right) * (config.sidewalk_width / np.maximum(np.repeat(width, n), 1e-3))[:, None]
-    strips, strip_off = [], [np.zeros(1, np.int64)]
-    for edge, outward, types in ((right, -out, lr), (left, out, ll)):
-        sel = np.isin(types, SOLID) & ~junction
-        if sel.any():
-            pe, po = _ragged_select(edge, off, sel)
-            ps, _ = _ragged_select(edge + outward, off, sel)
-            ring, ro = _rings(pe, ps, po)
-            strips.append(ring)
-            strip_off.append(ro[1:] + sum(len(s) for s in strips[:-1]))
-    pavement = _Pieces.of(np.concatenate(strips), np.concatenate(strip_off)) if strips else _NO_PIECES
 
-    # A lane's left solid edge borders oncoming traffic or the road's left side: yellow, as in the US.
-    white = _Pieces.of(*_ragged_select(right, off, np.isin(lr, SOLID)))
-    yellow = _Pieces.of(*_ragged_select(left, off, np.isin(ll, SOLID)))
-    pr, por = _ragged_select(right, off, lr == LineType.STRIPED)
-    pl, pol = _ragged_select(left, off, ll == LineType.STRIPED)
-    dashes = np.zeros((0, 2, 2))
-    if len(por) + len(pol) > 2:
-        dashes = _dashes(np.concatenate([pr, pl]), np.concatenate([por, pol[1:] + por[-1]]),
-                         config.dash_length, config.dash_gap)  # fmt: skip
-    return pavement, road, white, yellow, dashes
+_PAINT: dict[bytes, np.ndarray] = {}
 
 
 def _paint(scene: SceneState, config: RenderConfig) -> np.ndarray:
-    """Zebra bars and stop lines as (Q, 4, 2) quads of white paint, none overlapping."""
+    """Zebra bars and stop lines as (Q, 4, 2) quads of white paint, none overlapping (cached: static)."""
+    lights = scene.lights
+    key = b"".join(np.ascontiguousarray(a).tobytes() for a in (scene.crosswalks.corners, lights.xy, lights.heading,
+                                                                lights.width))  # fmt: skip
+    key += repr((config.crosswalk_stripe, config.stop_line_width)).encode()
+    quads = _PAINT.get(key)
+    if quads is None:
+        quads = _build_paint(scene, config)
+        if len(_PAINT) > 256:
+            _PAINT.clear()
+        _PAINT[key] = quads
+    return quads
+
+
+def _build_paint(scene: SceneState, config: RenderConfig) -> np.ndarray:
     quads = [np.zeros((0, 4, 2))]
     s = config.crosswalk_stripe
     for c in np.asarray(scene.crosswalks.corners, dtype=float):
@@ -233,13 +365,15 @@ def _shadows(scene: SceneState, weather: Weather, config: RenderConfig) -> tuple
     direct = max(weather.sun) > 0.15 and not weather.night and sun[2] > 0.05
     ambient, light = np.asarray(weather.ambient), np.asarray(weather.sun) * max(sun[2], 0.0)
     shade = ambient / (ambient + light) if direct else np.full(3, 0.72)
-    near = np.max(np.abs(agents.xy - scene.ego_pose[:2]), axis=1) < config.ground_range + 10.0
-    xy, heading = agents.xy[near].astype(float), agents.heading[near].astype(float)
+    rel = agents.xy - scene.ego_pose[:2]
+    near = np.flatnonzero(rel[:, 0] ** 2 + rel[:, 1] ** 2 < config.shadow_distance**2)
+    take = lambda v: np.take(v, near, axis=0).astype(float)  # noqa: E731
+    xy, heading = take(agents.xy), take(agents.heading)
     grow = 0.0 if direct else 0.3  # a contact shade a little wider than the agent
-    base = box_corners(xy, heading, agents.length[near] + grow, agents.width[near] + grow).reshape(-1, 4, 2)
+    base = box_corners(xy, heading, take(agents.length) + grow, take(agents.width) + grow).reshape(-1, 4, 2)
     if direct:
         # Top corners projected along the sun ray onto the ground; the shadow is the hull of both.
-        drift = -agents.height[near, None].astype(float) * sun[None, :2] / max(sun[2], 0.2)
+        drift = -take(agents.height)[:, None] * sun[None, :2] / max(sun[2], 0.2)
         base = np.concatenate([base, base + drift[:, None, :]], axis=1)
     return base, xy, shade
 
@@ -291,23 +425,38 @@ def rasterise(shapes: GroundShapes, ego: np.ndarray, weather: Weather, config: R
     tile = round(TILE_PERIOD / res)
     ox, oy = (int(c) % tile for c in corner)
     image = _tiled_background(size, res, wet(GRASS, weather, 0.3))[oy : oy + size, ox : ox + size].copy()
+    scale = np.array([ONE / res, ONE / res])
+    shift = -(origin / res + 0.5) * ONE
 
     def fixed(points: np.ndarray) -> np.ndarray:
-        return np.round(((points - origin) / res - 0.5) * ONE).astype(np.int32)
+        return np.round(points * scale + shift).astype(np.int32)
 
     def pieces(p: _Pieces) -> list[np.ndarray]:
-        idx = p.visible(lo, hi)
-        if not len(idx):
+        b = p.box
+        if not len(b):
+            return []
+        which = np.flatnonzero((b[:, 0] < hi[0]) & (b[:, 2] > lo[0]) & (b[:, 1] < hi[1]) & (b[:, 3] > lo[1]))
+        if not len(which):
             return []
         fx = fixed(p.points)
-        return [fx[a:b] for a, b in p.spans[idx].tolist()]
+        return [fx[a:b] for a, b in np.take(p.spans, which, axis=0).tolist()]
 
+    aa = cv2.LINE_AA if config.antialias else cv2.LINE_8
     rings = pieces(shapes.pavement)
     if rings:  # strips seldom overlap, so one call (which fills overlaps even-odd) is fine
         cv2.fillPoly(image, rings, wet(SIDEWALK, weather, 0.35), cv2.LINE_8, SHIFT)
     road = wet(ROAD, weather, 0.45)
     for ring in pieces(shapes.road):  # lanes overlap in junctions: one call each
         cv2.fillPoly(image, [ring], road, cv2.LINE_8, SHIFT)
+
+    if weather.wetness > 0.5 and len(shapes.puddles):
+        p = shapes.puddles
+        x, y = p[..., 0], p[..., 1]
+        vis = (x.max(1) > lo[0]) & (x.min(1) < hi[0]) & (y.max(1) > lo[1]) & (y.min(1) < hi[1])
+        if vis.any():
+            k = 0.4 * (weather.wetness - 0.5) / 0.5  # puddles mirror the sky
+            colour = tuple((1 - k) * r + k * h for r, h in zip(road, weather.sky_horizon, strict=True))
+            cv2.fillPoly(image, fixed(np.compress(vis, p, axis=0)), colour, aa, SHIFT)
 
     # Shadows, opaque in the darkened colour of the ground under each agent, below the paint.
     if len(shapes.shadows):
@@ -316,21 +465,20 @@ def rasterise(shapes: GroundShapes, ego: np.ndarray, weather: Weather, config: R
         if inside.any():
             under = image[cell[inside, 1], cell[inside, 0]].astype(float) * shapes.shade
             for poly, colour in zip(fixed(shapes.shadows[inside]), under.tolist(), strict=True):
-                cv2.fillConvexPoly(image, cv2.convexHull(poly), colour, cv2.LINE_8, SHIFT)
+                cv2.fillConvexPoly(image, cv2.convexHull(poly), colour, aa, SHIFT)
 
     thick = max(1, round(config.marking_width / res))
-    aa = cv2.LINE_AA if config.antialias and thick == 1 else cv2.LINE_8
-    for p, colour in ((shapes.white, WHITE), (shapes.yellow, YELLOW)):
-        lines = pieces(p)
+    for edges, colour in ((shapes.white, WHITE), (shapes.yellow, YELLOW)):
+        lines = pieces(edges)
         if lines:
             cv2.polylines(image, lines, False, wet(colour, weather, 0.15), thick, aa, SHIFT)
-    if len(shapes.dashes):
-        d = shapes.dashes
-        vis = (d[..., 0].max(1) > lo[0]) & (d[..., 0].min(1) < hi[0]) & (d[..., 1].max(1) > lo[1]) & (
-            d[..., 1].min(1) < hi[1]
-        )
+    d = shapes.dashes
+    if len(d):
+        x, y = d[..., 0], d[..., 1]
+        vis = (x.max(1) > lo[0]) & (x.min(1) < hi[0]) & (y.max(1) > lo[1]) & (y.min(1) < hi[1])
         if vis.any():
-            cv2.polylines(image, fixed(d[vis]), False, wet(WHITE, weather, 0.15), thick, aa, SHIFT)
+            cv2.polylines(image, fixed(np.compress(vis, d, axis=0)), False, wet(WHITE, weather, 0.15), thick, aa,
+                          SHIFT)  # fmt: skip
     if len(shapes.paint):
         cv2.fillPoly(image, fixed(shapes.paint), wet(WHITE, weather, 0.15), cv2.LINE_8, SHIFT)
     return GroundTexture(image, origin, res)

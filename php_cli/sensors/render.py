@@ -77,14 +77,14 @@ def _rain_bank(width: int, height: int, rain: float) -> np.ndarray:
     w, h = 2 * width, 2 * height
     layer = np.zeros((h, w, 3), np.uint8)
     scale = height / 224.0
-    count = int(rain * 900 * (w * h) / (448 * 448))
+    count = int(rain * 500 * (w * h) / (448 * 448))
     start = rng.uniform(0, 1, (count, 2)) * [w, h]
-    length = rng.uniform(6, 18, count) * (0.6 + 0.6 * rain) * scale
+    length = rng.uniform(5, 14, count) * (0.6 + 0.6 * rain) * scale
     angle = np.deg2rad(rng.normal(100.0, 4.0, count))  # mostly down, a little wind
     end = start + length[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
     segs = np.round(np.stack([start, end], axis=1) * 16).astype(np.int32)
     bright = rng.uniform(0, 1, count)
-    for level, sel in ((40 + 30 * rain, bright < 0.6), (70 + 40 * rain, bright >= 0.6)):
+    for level, sel in ((22 + 18 * rain, bright < 0.7), (40 + 30 * rain, bright >= 0.7)):
         cv2.polylines(layer, segs[sel], False, (level, level, level * 1.05), 1, cv2.LINE_AA, 4)
     return layer
 

@@ -24,6 +24,7 @@ class Conflict:
     s: float  # conflict point on ``lane`` [m]
     other: int
     other_s: float  # conflict point on ``other`` [m]
+    merge: bool = False  # the lanes merge (share a successor) rather than cross
 
 
 def _turn_angle(rec) -> float:
@@ -65,7 +66,8 @@ class ConflictMap:
         for _succ, ps in preds.items():
             for a in range(len(ps)):
                 for b in range(a + 1, len(ps)):
-                    self._add(ps[a], recs[ps[a]].length, ps[b], recs[ps[b]].length)
+                    sa, sb = merge_point(recs[ps[a]], recs[ps[b]])
+                    self._add(ps[a], sa, ps[b], sb, merge=True)
 
     def _group(self, rec) -> int | None:
         """Signal group of the approach feeding a connector."""
@@ -75,9 +77,9 @@ class ConflictMap:
                 return self.town.signal_heads[head].group
         return None
 
-    def _add(self, a: int, sa: float, b: int, sb: float) -> None:
-        self.by_lane[a].append(Conflict(a, sa, b, sb))
-        self.by_lane[b].append(Conflict(b, sb, a, sa))
+    def _add(self, a: int, sa: float, b: int, sb: float, merge: bool = False) -> None:
+        self.by_lane[a].append(Conflict(a, sa, b, sb, merge))
+        self.by_lane[b].append(Conflict(b, sb, a, sa, merge))
 
     def must_yield(self, lane: int, other: int) -> bool:
         """Right of way between two conflicting lanes: True if ``lane`` gives way."""
@@ -105,6 +107,24 @@ class ConflictMap:
                 if off + length < distance:
                     frontier.append((p, off + length))
         return out
+
+
+MERGE_CLEARANCE = 2.6  # lanes whose centres are closer than this overlap for a car [m]
+
+
+def merge_point(a, b) -> tuple[float, float]:
+    """Where two merging lanes start to overlap: the first point of ``a`` (and of ``b``) that lies
+    within ``MERGE_CLEARANCE`` of the other's centre; their ends if they only meet there.
+
+    A ramp that runs alongside the lane it joins overlaps it long before the lanes' common end.
+    """
+    out = []
+    for x, y in ((a, b), (b, a)):
+        _s, lat = geo.project(y.centre, x.centre)
+        close = np.flatnonzero(np.abs(lat) < MERGE_CLEARANCE)
+        cum = geo.cumulative_length(x.centre)
+        out.append(float(cum[close[0]] * x.length / max(cum[-1], 1e-9)) if len(close) else x.length)
+    return out[0], out[1]
 
 
 _CACHE: dict[int, ConflictMap] = {}

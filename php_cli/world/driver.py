@@ -71,6 +71,13 @@ class LanePath:
             self._cum = None
         return self._poly, self._starts
 
+    def point_at(self, town: Town, s: float) -> np.ndarray:
+        """Point of the path's centre line at ``s`` [m] (measured like ``self.s``)."""
+        poly, _ = self.polyline(town)
+        if self._cum is None or len(self._cum) != len(poly):
+            self._cum = geo.cumulative_length(poly)
+        return np.array([np.interp(s, self._cum, poly[:, 0]), np.interp(s, self._cum, poly[:, 1])])
+
     def window(self, town: Town, s0: float, s1: float) -> tuple[np.ndarray, np.ndarray]:
         """The path's centre polyline between ``s0`` and ``s1`` [m] (measured like ``s``), starting at ``s0``."""
         poly, _ = self.polyline(town)
@@ -153,7 +160,7 @@ def arrival_time(distance: float, v: float, accel: float) -> float:
     return float((-v + np.sqrt(v * v + 2.0 * accel * distance)) / accel)
 
 
-def pursuit(position: np.ndarray, heading: float, speed: float, poly: np.ndarray, s_on_poly: float,
+def pursuit(position: np.ndarray, heading: float, speed: float, target_at, s: float,
             p: DriverParams, length: float) -> float:
     """Pure-pursuit steering angle [rad] toward the path point one look-ahead away.
 
@@ -161,10 +168,11 @@ def pursuit(position: np.ndarray, heading: float, speed: float, poly: np.ndarray
     ``beta = atan(tan(delta) / 2)``, i.e. an effective wheelbase of ``length``.
     """
     ld = p.lookahead_min + p.lookahead_gain * speed
-    target = geo.interpolate(poly, [s_on_poly + ld])[0]
-    rel = geo.to_frame(target, np.array([position[0], position[1], heading]))
-    dist2 = max(float(rel[0] ** 2 + rel[1] ** 2), 1e-6)
-    curvature = 2.0 * rel[1] / dist2
+    dx, dy = target_at(s + ld) - position[:2]
+    c, sn = np.cos(heading), np.sin(heading)
+    lateral = -sn * dx + c * dy  # target in the vehicle frame, left positive
+    dist2 = max(float(dx * dx + dy * dy), 1e-6)
+    curvature = 2.0 * lateral / dist2
     return float(np.clip(np.arctan(curvature * length), -STEER_MAX, STEER_MAX))
 
 
@@ -209,6 +217,17 @@ class Driver:
                     if off + s_j <= 0.0 or gap >= best_gap:
                         continue
                     best_gap, best_dv = gap, v - v_j
+            # Past a merge point, cars on the merging lane are in this lane too.
+            for c in self.conflicts.by_lane.get(lid, ()):
+                if not c.merge:
+                    continue
+                for s_j, hl_j, v_j, obj in occ.on_lane.get(c.other, ()):
+                    if obj is me or s_j < c.other_s - hl_j:
+                        continue
+                    ahead_m = off + c.s + (s_j - c.other_s)
+                    gap = ahead_m - hl_j - me.LENGTH / 2
+                    if ahead_m > 0.0 and gap < best_gap:
+                        best_gap, best_dv = gap, v - v_j
             state = occ.wall.get(lid)
             if state is not None:
                 gap = off + town.lane(lid).length - me.LENGTH / 2 - 0.5
@@ -264,8 +283,8 @@ class Driver:
                     d_j = d_lane + c.other_s  # metres from j to the conflict point
                     if d_j < -(veh.LENGTH / 2 + 3.0):
                         continue  # j has cleared it
-                    if d_j < veh.LENGTH / 2 + 2.5:
-                        best = min(best, d_me - me.LENGTH / 2 - 3.0)  # j is on the conflict point
+                    if d_j < veh.LENGTH / 2 + 1.0:
+                        best = min(best, d_me - me.LENGTH / 2 - 3.0)  # j's body is on the conflict point
                         continue
                     if not must:
                         continue
@@ -280,8 +299,7 @@ class Driver:
         """(steering [rad], acceleration [m/s^2]) for this step."""
         p = self.p
         v = max(me.speed, 0.0)
-        poly, _ = path.window(self.town, path.s, path.s + 40.0)
-        steer = pursuit(me.position, me.heading, v, poly, 0.0, p, me.LENGTH)
+        steer = pursuit(me.position, me.heading, v, lambda x: path.point_at(self.town, x), path.s, p, me.LENGTH)
         v0 = self.desired_speed(path, v)
         horizon = max(40.0, 4.0 * v + 15.0)
         gap, dv = self.leader_gap(me, path, occ, horizon)

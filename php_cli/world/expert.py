@@ -16,7 +16,6 @@ from __future__ import annotations
 import numpy as np
 from highway_env.vehicle.kinematics import Vehicle
 
-from php_cli.world import geometry as geo
 from php_cli.world.driver import ACC_MAX, ACC_MIN, STEER_MAX, Driver, DriverParams, LanePath, Occupancy, idm
 from php_cli.world.routes import Route
 from php_cli.world.town import Town
@@ -55,6 +54,7 @@ class Expert:
         self.driver = driver
         self.i = 0  # index in route.lanes of the lane the ego follows
         self.path = LanePath(self._segment(0), route.start_s)
+        self.changing_from: int | None = None  # lane being left during a lane change
 
     def _segment(self, i: int) -> list[int]:
         """Route lanes from ``i`` up to the lane where the next lane change happens."""
@@ -85,35 +85,54 @@ class Expert:
         nxt = lanes[self.i + 1]
         return nxt if nxt in (cur.left_neighbour, cur.right_neighbour) else None
 
+    def _corridor(self, target: int) -> list[tuple[int, float]]:
+        """Lanes around ``target`` with the offset [m] of their start in ``target``'s coordinate."""
+        town = self.town
+        out = [(target, 0.0)]
+        back = [(target, 0.0)]
+        for _ in range(2):  # two lanes back catches fast followers
+            nxt = []
+            for lane, off in back:
+                for p in town.lane(lane).predecessors:
+                    item = (p, off - town.lane(p).length)
+                    out.append(item)
+                    nxt.append(item)
+            back = nxt
+        rec = town.lane(target)
+        out += [(s, rec.length) for s in rec.successors]
+        return out
+
     def gap_is_safe(self, ego, target: int, occ: Occupancy) -> bool:
-        """MOBIL safety on ``target``: neither the new leader nor the new follower forces hard braking."""
-        rec = self.town.lane(target)
-        others = [o for o in occ.vehicles if o is not ego and np.linalg.norm(o.position - ego.position) < 80.0]
-        if not others:
-            return True
-        xy = np.array([o.position for o in others])
-        s_t, lat = geo.project(rec.centre, xy)
-        s_me = geo.project(rec.centre, ego.position[None])[0][0]
+        """MOBIL safety on ``target``: neither the new leader nor the new follower would brake harder
+        than ``SAFE_DECEL``. Cars are looked up by lane on the target and the lanes leading into and
+        out of it, so a follower still on the previous lane of the target counts."""
+        s_me = float(self.town.lane(target).lane.local_coordinates(ego.position)[0])
         v = ego.speed
-        for k in np.flatnonzero(np.abs(lat) < rec.width / 2 + 0.8):
-            other = others[k]
-            ds = s_t[k] - s_me
-            vo = float(max(other.speed, 0.0))
-            half = other.LENGTH / 2 + ego.LENGTH / 2
-            if ds >= 0:  # the new leader
-                gap = ds - half
-                if gap < 4.0 or idm(v, v + 5.0, gap, v - vo, self.driver.p) < -SAFE_DECEL:
-                    return False
-            else:  # the new follower
-                gap = -ds - half
-                if gap < 4.0 or idm(vo, vo + 5.0, gap, vo - v, DriverParams()) < -SAFE_DECEL:
-                    return False
+        for lane, off in self._corridor(target):
+            for s_j, hl_j, v_j, other in occ.on_lane.get(lane, ()):
+                if other is ego:
+                    continue
+                ds = off + s_j - s_me
+                half = hl_j + ego.LENGTH / 2
+                if ds >= 0:  # the new leader
+                    gap = ds - half
+                    if gap < 4.0 or idm(v, v + 5.0, gap, v - v_j, self.driver.p) < -SAFE_DECEL:
+                        return False
+                else:  # the new follower
+                    gap = -ds - half
+                    if gap < 4.0 or idm(v_j, v_j + 5.0, gap, v_j - v, DriverParams()) < -SAFE_DECEL:
+                        return False
         return True
 
     def act(self, ego, occ: Occupancy, claims) -> dict:
         self._sync(ego)
         target = self.pending_change()
+        if self.changing_from is not None:
+            lat = self.town.lane(self.path.lanes[0]).lane.local_coordinates(ego.position)[1]
+            if abs(lat) < 0.8:
+                self.changing_from = None
         if target is not None and self.path.s > 2.0 and self.gap_is_safe(ego, target, occ):
+            self.changing_from = self.path.lanes[0]
             self.i += 1
             self.path = LanePath(self._segment(self.i), float(self.town.lane(target).lane.local_coordinates(ego.position)[0]))
         end_stop = np.inf

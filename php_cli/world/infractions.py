@@ -108,10 +108,13 @@ class InfractionMonitor:
     def check_red_light(self, ego, lights, t: float) -> bool:
         front = self._front(ego)
         ran = False
-        for h in self.town.signal_heads:
+        if len(self.town.signal_heads) == 0:
+            self._prev_front = front
+            return False
+        close = np.flatnonzero(np.linalg.norm(lights.head_xy - front[None], axis=1) < 20.0)
+        for k in close:
+            h = self.town.signal_heads[k]
             if lights.state[h.id] != SIGNAL_RED:
-                continue
-            if np.linalg.norm(h.position - front) > h.width + 8.0:
                 continue
             if abs(geo.wrap_to_pi(ego.heading - h.heading)) > np.pi / 2:
                 continue

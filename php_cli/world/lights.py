@@ -87,6 +87,18 @@ class LightController:
         self.walls = [StopLine(road, h) for h in self.heads]
         self.marks = [StopLineMark(road, h) for h in self.heads]
         self.state = np.zeros(len(self.heads), dtype=np.int8)
+        # Per-head plan parameters, so a step's update is one vectorised expression.
+        plans = [self._plan(h.junction) for h in self.heads]
+        self._group = np.array([h.group for h in self.heads], float)
+        self._green = np.array([p.green for p in plans])
+        self._yellow = np.array([p.yellow for p in plans])
+        self._slot = np.array([p.green + p.yellow + p.all_red for p in plans])
+        self._cycle = np.array(
+            [p.groups * (p.green + p.yellow + p.all_red) + (PED_WALK + PED_CLEAR if self.ped[h.junction] else 0.0)
+             for p, h in zip(plans, self.heads, strict=True)]
+        )
+        self._offset = np.array([p.offset for p in plans])
+        self.head_xy = np.array([h.position for h in self.heads], float).reshape(-1, 2)
         self.t = 0.0
         self.update(0.0)
 
@@ -95,11 +107,17 @@ class LightController:
         return SignalPlan(p.junction, p.groups, p.green, p.yellow, p.all_red, p.offset + self.offsets[junction])
 
     def update(self, t: float) -> None:
-        """Set every head's lamp for time ``t`` [s]."""
+        """Set every head's lamp for time ``t`` [s] (vectorised :func:`phase_state`)."""
         self.t = t
-        for h in self.heads:
-            plan = self._plan(h.junction)
-            self.state[h.id] = phase_state(plan, h.group, t, self.ped[h.junction])
+        if not self.heads:
+            return
+        u = (t + self._offset) % self._cycle
+        mine = np.floor(u / self._slot) == self._group
+        r = u - self._group * self._slot
+        state = np.full(len(self.heads), SIGNAL_RED, np.int8)
+        state[mine & (r < self._green)] = SIGNAL_GREEN
+        state[mine & (r >= self._green) & (r < self._green + self._yellow)] = SIGNAL_YELLOW
+        self.state = state
 
     def walk(self, junction: int) -> tuple[bool, float]:
         if junction not in self.town.signal_plans or not self.ped.get(junction):

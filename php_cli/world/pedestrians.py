@@ -49,10 +49,13 @@ class Pedestrians:
         self.rate = rate  # mean walkers per crosswalk and walk phase
         self.walkers: list[Pedestrian] = []
         self._started: dict[int, bool] = {}
+        self._mid = np.array([(cw.start + cw.end) / 2 for cw in town.crosswalks], float).reshape(-1, 2)
 
     def update(self, lights, ego_xy: np.ndarray, dt: float) -> None:
-        for cw in self.town.crosswalks:
-            mid = (cw.start + cw.end) / 2
+        near = np.flatnonzero(np.linalg.norm(self._mid - ego_xy[None], axis=1) < self.radius + 40.0)
+        for k in near:
+            cw = self.town.crosswalks[k]
+            mid = self._mid[k]
             if not lights.ped.get(cw.junction):
                 continue  # walkers only cross under a pedestrian phase
             walk, left = lights.walk(cw.junction)

@@ -74,6 +74,7 @@ class Episode:
         self.conflicts = conflicts_of(town)
         self.expert = Expert(town, self.route, self.driver_for(DriverParams(speed_factor=0.9)))
         self.ego.path = self.expert.path
+        self.ego.expert = self.expert
         self.lights = LightController(town, self.road, self.rng)
         self.traffic = Traffic(town, self.road, self.driver_for, self.rng, self.cfg.traffic)
         self.walkers = Pedestrians(town, self.road, self.rng) if self.cfg.pedestrians else None
@@ -107,7 +108,7 @@ class Episode:
         vehicles = [*self.traffic.cars, self.ego]
         occ = build_occupancy(self.town, vehicles, walkers, self.lights.walls, self.lights.state)
         claims = build_claims(self.town, vehicles)
-        self.traffic.act(occ, claims, self.t)
+        self.traffic.act(occ, claims, self.t, self.ego.position, self.steps)
         expert_action = self.expert.act(self.ego, occ, claims)
         self.ego.path = self.expert.path
         chosen = expert_action if action is None else action

@@ -24,11 +24,12 @@ from php_cli.world.town import Town
 @dataclass
 class TrafficConfig:
     density: float | None = None  # cars per lane metre near the ego (None: the town's default)
-    radius: float = 110.0  # cars are kept within this distance of the ego [m]
-    spawn_min: float = 45.0  # no car appears closer than this to the ego after the start [m]
-    despawn: float = 140.0  # cars beyond this are removed [m]
+    radius: float = 80.0  # cars are kept within this distance of the ego (cameras see ~80 m) [m]
+    spawn_min: float = 50.0  # no car appears closer than this to the ego after the start [m]
+    despawn: float = 100.0  # cars beyond this are removed [m]
     max_cars: int = 40
     clear_after: float = 1.0  # crashed cars disappear after this [s]
+    lod_distance: float = 45.0  # cars farther than this from the ego decide every other step [m]
 
 
 class Car(Vehicle):
@@ -80,6 +81,7 @@ class Traffic:
         self.cfg = config
         self.density = config.density if config.density is not None else town.traffic_density
         self.cars: list[Car] = []
+        self._serial = 0
         self.crash_events = 0  # car-car crashes not involving the ego
         self.car_seconds = 0.0
         net = town.network
@@ -128,6 +130,8 @@ class Traffic:
             _extend(path, self.town, self.rng)
             car = Car(self.road, self.town, path, speed=float(self.rng.uniform(0.5, 0.8)) * rec.speed_limit,
                       params=self.new_params())
+            car.serial = self._serial
+            self._serial += 1
             self.cars.append(car)
             bodies.append(pos)
 
@@ -140,11 +144,20 @@ class Traffic:
                 keep.append(c)
         self.cars = keep
 
-    def act(self, occ: Occupancy, claims, t: float) -> None:
+    def act(self, occ: Occupancy, claims, t: float, ego_xy: np.ndarray, step: int) -> None:
+        """Each car's controls for this step.
+
+        Cars farther than ``lod_distance`` from the ego re-decide every other step
+        (alternating halves of the fleet) and hold their last action in between: a 0.1 s
+        decision delay where nothing is seen, at half the cost.
+        """
         for c in self.cars:
             _extend(c.path, self.town, self.rng)
             if c.crashed_at is not None:
                 c.action = {"steering": 0.0, "acceleration": -6.0}
+                continue
+            far = np.hypot(*(c.position - ego_xy)) > self.cfg.lod_distance
+            if far and (step + c.serial) % 2:
                 continue
             steer, acc = self.driver_for(c.params).controls(c, c.path, occ, claims)
             c.action = {"steering": steer, "acceleration": acc}
@@ -203,6 +216,11 @@ def build_occupancy(town: Town, vehicles: list, walkers: list, walls: list, ligh
         if len(path.lanes) > 1 and path.s > town.lane(path.lanes[0]).length - v.LENGTH:
             nxt = path.s - town.lane(path.lanes[0]).length
             on_lane.setdefault(path.lanes[1], []).append((nxt, v.LENGTH / 2, max(v.speed, 0.0), v))
+        # Mid lane change, the body still covers the lane it leaves.
+        leaving = getattr(getattr(v, "expert", None), "changing_from", None)
+        if leaving is not None:
+            s_old = float(town.lane(leaving).lane.local_coordinates(v.position)[0])
+            on_lane.setdefault(leaving, []).append((s_old, v.LENGTH / 2, max(v.speed, 0.0), v))
     wall: dict[int, str] = {}
     for w in walls:
         state = light_state[w.head.id]
@@ -213,7 +231,7 @@ def build_occupancy(town: Town, vehicles: list, walkers: list, walls: list, ligh
     return Occupancy(town, on_lane, wall, xy, list(vehicles))
 
 
-def build_claims(town: Town, movers: list, horizon: float = 80.0) -> dict[int, list]:
+def build_claims(town: Town, movers: list, horizon: float = 150.0) -> dict[int, list]:
     """For every lane, the vehicles whose paths run through it within ``horizon`` m."""
     claims: dict[int, list] = {}
     for m in movers:

@@ -258,11 +258,17 @@ class Layout:
         if node.kind != "signalised":
             return
         approaches = [a for a in arms if a.incoming]
-        for group, a in enumerate(approaches):
+        # Opposite approaches share a phase (permitted left turns give way to oncoming traffic).
+        reps: list[float] = []
+        for a in approaches:
+            group = next((g for g, r in enumerate(reps) if abs(abs(float(geo.wrap_to_pi(a.out - r))) - math.pi) < math.radians(30)), None)
+            if group is None:
+                reps.append(a.out)
+                group = len(reps) - 1
             b.signal(j, a.incoming, group=group)
             if node.crosswalks:
                 self._crosswalk(j, a, group)
-        b.plan(j, groups=len(approaches))
+        b.plan(j, groups=len(reps), green=15.0)
 
     def _crosswalk(self, j, a: Arm, group: int) -> None:
         recs = self.b.records

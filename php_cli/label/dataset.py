@@ -1,0 +1,348 @@
+"""Labelling a raw dataset into a labelled one: the library behind ``php label``.
+
+A labelled dataset (kind ``"labelled"``, layout of :mod:`php_cli.dataset.format`) holds
+the ``label.*`` columns of :mod:`php_cli.label.columns` only, one row per raw frame, and
+points back at its raw dataset for the images (``docs/labelled_dataset.md`` says why).
+Its episodes are the raw episodes: same keys, same ``episode_index``, same frames in the
+same order. ``meta/info.json`` adds:
+
+- ``config``: the :class:`~php_cli.label.config.LabelConfig` (``to_dict``) the labels follow;
+- ``raw``: the raw dataset it came from (:func:`raw_reference`): its absolute path, its
+  path relative to the labelled folder, format version, counts, key fields and a content
+  fingerprint (the sha256 of every shard, as the shard sidecars record them);
+- ``fps`` and ``cameras``, copied from the raw dataset.
+
+Labels come from the stored scene state (``scene.*`` columns) alone; nothing is simulated.
+
+**Atomicity and resume.** Every check of the input (raw dataset validated shard by shard,
+config, output folder) runs before anything is written, so bad input leaves no trace.
+The dataset is then built in a hidden sibling ``.<name>.partial`` and renamed to the
+output folder once finalized; a non-empty output folder (``overwrite``) is swapped out
+only then. A run that stops (interrupt, crash) leaves the sibling, which ``resume``
+continues (it keeps the finished shards); a run that fails with an error removes what it
+made. ``resume`` on a finished labelled dataset labels the raw episodes it lacks.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing
+import os
+import shutil
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from php_cli.dataset.format import (
+    INFO_PATH,
+    DatasetError,
+    atomic_write_json,
+    fsync_dir,
+    read_info,
+    sidecar_path,
+)
+from php_cli.dataset.reader import Dataset, validate
+from php_cli.dataset.scene_codec import RAW_SCENE_FIELDS, scenes_from_columns
+from php_cli.dataset.writer import MAX_SHARD_BYTES, DatasetWriter
+from php_cli.label.columns import PREFIX, label_schema, labels_to_columns
+from php_cli.label.config import LabelConfig
+from php_cli.label.double_edge import label_batch
+
+SCENE_COLUMNS = tuple(f.name for f in RAW_SCENE_FIELDS)
+RUN_MARKER = "meta/label_run.json"  # inside the partial folder: what the unfinished run was labelling
+
+Progress = Callable[[int], None]  # called with the number of frames just finished
+
+
+def staging_path(out: str | os.PathLike) -> Path:
+    """The hidden sibling a run builds ``out`` in."""
+    out = Path(out)
+    return out.with_name(f".{out.name}.partial")
+
+
+# -- the raw side -------------------------------------------------------------------
+
+
+def open_raw(root: str | os.PathLike, *, check: bool = True) -> Dataset:
+    """The raw dataset at ``root``, refused unless it is one that can be labelled.
+
+    :param check: decode and verify every shard against the meta first (``validate``)
+    :raises DatasetError: not a dataset, another format major version, not raw, no scene
+        state, a corrupt shard, ...
+    """
+    root = Path(root)
+    info = read_info(root)
+    if info.get("kind") != "raw":
+        raise DatasetError(root, f"is a {info.get('kind')} dataset, not a raw one (php label reads php gen-data output)")
+    missing = [c for c in SCENE_COLUMNS if c not in info["features"]]
+    if missing:
+        raise DatasetError(root / INFO_PATH, f"has no scene state to label (no column {missing[0]!r})")
+    if check:
+        validate(root)
+    return Dataset(root)
+
+
+def _sidecar_digests(raw: Dataset) -> list[dict[str, Any]]:
+    shards = []
+    for number in raw.shard_numbers():
+        path = sidecar_path(raw.root, number)
+        try:
+            side = json.loads(path.read_text())
+            entry = {"shard": number, "bytes": int(side["bytes"]), "sha256": str(side["sha256"])}
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise DatasetError(path, f"unreadable shard sidecar ({e})") from e
+        shards.append(entry)
+    return shards
+
+
+def fingerprint(shards: list[dict[str, Any]]) -> str:
+    """One sha256 over the shards' own sha256s, in shard order."""
+    text = "\n".join(f"{s['shard']} {s['bytes']} {s['sha256']}" for s in shards)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def raw_fingerprint(raw: Dataset) -> str:
+    """The raw dataset's content fingerprint, from its shard sidecars (no shard is read)."""
+    return fingerprint(_sidecar_digests(raw))
+
+
+def raw_reference(raw: Dataset, out: str | os.PathLike) -> dict[str, Any]:
+    """The ``raw`` entry of a labelled dataset's info: where its raw dataset is and what it holds."""
+    root = raw.root.resolve()
+    shards = _sidecar_digests(raw)
+    return {
+        "path": str(root),
+        "relative_path": os.path.relpath(root, Path(out).resolve()),
+        "format_version": raw.info["format_version"],
+        "counts": dict(raw.info["counts"]),
+        "key_fields": list(raw.key_fields),
+        "shards": shards,
+        "fingerprint": fingerprint(shards),
+    }
+
+
+# -- labelling one episode (in a worker or in-process) ------------------------------
+
+_OPEN: dict[tuple[str, str], Dataset] = {}  # per process: raw datasets opened, by (folder, fingerprint)
+
+
+def label_episode(raw_root: str, episode_index: int, cfg: dict[str, Any], fingerprint: str = "") -> dict[str, np.ndarray]:
+    """The stacked labels of one raw episode (``label_batch`` form), from its scene columns.
+
+    :param raw_root: the raw dataset folder
+    :param cfg: ``LabelConfig.to_dict()`` (plain data, so it pickles to worker processes)
+    :param fingerprint: the raw dataset's fingerprint; a process reopens a dataset whose fingerprint changed
+    """
+    key = (raw_root, fingerprint)
+    if key not in _OPEN:
+        _OPEN.clear()
+        _OPEN[key] = Dataset(raw_root)
+    table = _OPEN[key].episode(episode_index, columns=SCENE_COLUMNS)
+    return label_batch(scenes_from_columns(table), LabelConfig.from_dict(cfg))
+
+
+def _labelled(
+    raw_root: str, indexes: list[int], cfg: dict[str, Any], fingerprint: str, workers: int
+) -> Iterator[dict[str, np.ndarray]]:
+    """Labels of ``indexes`` in that order, from ``workers`` processes."""
+    if workers <= 1 or len(indexes) <= 1:
+        for index in indexes:
+            yield label_episode(raw_root, index, cfg, fingerprint)
+        return
+    n = len(indexes)
+    # spawn: the parent holds Arrow thread pools, which fork does not carry safely.
+    pool = ProcessPoolExecutor(max_workers=min(workers, n), mp_context=multiprocessing.get_context("spawn"))
+    try:
+        yield from pool.map(label_episode, [raw_root] * n, indexes, [cfg] * n, [fingerprint] * n)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)  # on an error, drop the episodes not started
+
+
+# -- statistics ------------------------------------------------------------------------
+
+
+class LabelStats:
+    """Running totals for the summary line: frames, lanes, valid points, plan=1 and occ=0 points."""
+
+    def __init__(self) -> None:
+        self.frames = self.lanes = self.points = self.planned = self.occupied = 0
+
+    def add(self, batch: dict[str, np.ndarray]) -> None:
+        valid = np.asarray(batch["valid"], bool)
+        self.frames += len(valid)
+        self.lanes += int(valid.sum())
+        self.points += int(valid.sum()) * int(batch["occ"].shape[-1])
+        self.planned += int(np.asarray(batch["plan"])[valid].sum())
+        self.occupied += int((np.asarray(batch["occ"])[valid] == 0).sum())
+
+    def summary(self) -> dict[str, float]:
+        return {
+            "frames": self.frames,
+            "mean_lanes_per_frame": self.lanes / self.frames if self.frames else 0.0,
+            "plan_fraction": self.planned / self.points if self.points else 0.0,
+            "occupied_fraction": self.occupied / self.points if self.points else 0.0,
+        }
+
+
+def _stats_of(ds: Dataset, indexes: list[int], nd: int, n_points: int) -> Iterator[dict[str, np.ndarray]]:
+    for index in indexes:
+        t = ds.episode(index, columns=[PREFIX + "valid", PREFIX + "occ", PREFIX + "plan"])
+        rows = t.num_rows
+
+        def arr(name: str, shape: tuple[int, ...], t: pa.Table = t, rows: int = rows) -> np.ndarray:
+            return t.column(PREFIX + name).combine_chunks().flatten().to_numpy(zero_copy_only=False).reshape(rows, *shape)
+
+        yield {"valid": arr("valid", (nd,)), "occ": arr("occ", (nd, n_points)), "plan": arr("plan", (nd, n_points))}
+
+
+# -- the output side -------------------------------------------------------------------
+
+
+def _check_out(raw: Dataset, out: Path) -> None:
+    raw_root = raw.root.resolve()
+    target = out.resolve()
+    if target == raw_root or raw_root in target.parents:
+        raise DatasetError(out, f"is inside the raw dataset {raw.root}; write the labels elsewhere")
+    if target in raw_root.parents:
+        raise DatasetError(out, f"contains the raw dataset {raw.root}; write the labels elsewhere")
+    if out.exists() and not out.is_dir():
+        raise DatasetError(out, "exists and is not a folder")
+
+
+def _run_marker(cfg: LabelConfig, ref: dict[str, Any]) -> dict[str, Any]:
+    return {"config": cfg.to_dict(), "raw": ref["path"], "fingerprint": ref["fingerprint"]}
+
+
+def _check_resumable(info: dict[str, Any], cfg: LabelConfig, ref: dict[str, Any], where: Path) -> None:
+    """A finished labelled dataset may be continued only with the same config and raw dataset."""
+    if info.get("kind") != "labelled":
+        raise DatasetError(where, f"is a {info.get('kind')} dataset, not a labelled one; cannot resume it")
+    if info.get("config") != cfg.to_dict():
+        raise DatasetError(where, "was labelled with another config; use --overwrite to relabel")
+    old = (info.get("raw") or {}).get("path")
+    if old != ref["path"]:
+        raise DatasetError(where, f"was labelled from {old}, not {ref['path']}; use --overwrite to relabel")
+
+
+def _swap_in(work: Path, out: Path) -> None:
+    """Rename the finished ``work`` folder to ``out``, replacing what is there."""
+    old = None
+    if out.exists():
+        if any(out.iterdir()):
+            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+            os.rename(out, old)
+        else:
+            out.rmdir()
+    os.rename(work, out)
+    fsync_dir(out.parent)
+    if old is not None:
+        shutil.rmtree(old)
+
+
+def label_dataset(
+    raw: str | os.PathLike,
+    out: str | os.PathLike,
+    cfg: LabelConfig | None = None,
+    *,
+    workers: int = 1,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: Callable[[int], Progress] | None = None,
+    check_raw: bool = True,
+    max_shard_bytes: int = MAX_SHARD_BYTES,
+) -> dict[str, Any]:
+    """Label every frame of the raw dataset ``raw`` into a labelled dataset at ``out``.
+
+    :param cfg: labeller configuration (default ``LabelConfig()``)
+    :param workers: processes labelling episodes in parallel; the output does not depend on it
+    :param resume: continue an unfinished run, or add the raw episodes a finished one lacks
+    :param overwrite: replace a non-empty ``out`` (only once the new dataset is finished)
+    :param progress: called once with the number of frames to label; returns the callback
+        that is then told how many frames each finished episode had
+    :param check_raw: validate every raw shard first (skip only for data just validated)
+    :param max_shard_bytes: a labelled shard is closed once it reaches this size [bytes]
+    :return: summary: out, frames, seconds, mean_lanes_per_frame, plan_fraction, occupied_fraction
+    :raises ValueError: an invalid ``cfg``
+    :raises DatasetError: bad input (nothing is written then)
+    """
+    start = time.perf_counter()
+    cfg = (cfg or LabelConfig()).validate()
+    out = Path(out)
+    if resume and overwrite:
+        raise DatasetError(out, "--resume and --overwrite exclude each other")
+    source = open_raw(raw, check=check_raw)
+    _check_out(source, out)
+    ref = raw_reference(source, out)
+    non_empty = out.is_dir() and any(out.iterdir())
+    partial = staging_path(out)
+
+    # Where to write: straight into a finished dataset being extended, or the partial sibling.
+    if resume and non_empty:
+        _check_resumable(read_info(out), cfg, ref, out)
+        work, keep = out, True
+    elif non_empty and not overwrite:
+        raise DatasetError(out, "folder is not empty (use --overwrite to replace it or --resume to continue it)")
+    elif resume and partial.is_dir() and (partial / RUN_MARKER).is_file():
+        try:
+            marker = json.loads((partial / RUN_MARKER).read_text())
+        except (OSError, ValueError) as e:
+            raise DatasetError(partial / RUN_MARKER, f"unreadable ({e}); run without --resume to start over") from e
+        if marker != _run_marker(cfg, ref):
+            raise DatasetError(
+                partial, "the unfinished run there used another config or raw dataset; run without --resume to start over"
+            )
+        work, keep = partial, True
+    else:
+        work, keep = partial, False
+
+    info = {"fps": source.info.get("fps"), "cameras": source.info.get("cameras", {}), "config": cfg.to_dict()}
+    if not keep and partial.exists():
+        shutil.rmtree(partial)  # a run abandoned earlier and not resumed
+    writer = DatasetWriter(
+        work, "labelled", label_schema(cfg), info, key_fields=source.key_fields, max_shard_bytes=max_shard_bytes, resume=keep
+    )
+    try:
+        if work == partial and not keep:
+            atomic_write_json(partial / RUN_MARKER, _run_marker(cfg, ref))
+        stats = LabelStats()
+        indexes = source.episode_indexes()
+        done = [i for i in indexes if writer.is_done(source.episode_key(i))]
+        todo = sorted(set(indexes) - set(done))
+        tick = progress(sum(source.episode_meta(i)["frames"] for i in todo)) if progress else None
+        labels = _labelled(str(source.root), todo, cfg.to_dict(), ref["fingerprint"], workers)
+        try:
+            for index, batch in zip(todo, labels, strict=True):
+                writer.write_episode(source.episode_key(index), pa.table(labels_to_columns(batch)))
+                stats.add(batch)
+                if tick:
+                    tick(len(batch["valid"]))
+        finally:
+            labels.close()
+        writer.finalize({"raw": ref})
+    except BaseException as e:
+        writer.abort()
+        if work == partial and not keep and not isinstance(e, KeyboardInterrupt):
+            shutil.rmtree(partial, ignore_errors=True)
+        raise
+    finally:
+        source.close()
+    if work == partial:
+        (partial / RUN_MARKER).unlink()
+        _swap_in(partial, out)
+    if done:
+        with Dataset(out) as ds:
+            for batch in _stats_of(ds, done, cfg.nd, cfg.np):
+                stats.add(batch)
+    summary = stats.summary()
+    return {
+        "out": str(out),
+        "frames": summary.pop("frames"),
+        "seconds": round(time.perf_counter() - start, 3),
+        **summary,
+    }
