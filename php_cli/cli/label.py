@@ -128,7 +128,7 @@ def label(
     """
     cfg = build_config(config_file, bev_range, nd, n_points, plan_distance)
     if raw == "-":
-        raw = raw_from_stdin(click.get_text_stream("stdin").read())
+        raw = raw_from_stdin(sys.stdin.read())
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")

@@ -43,8 +43,10 @@ from php_cli.dataset.format import (
     INFO_PATH,
     DatasetError,
     atomic_write_json,
+    file_sha256,
     fsync_dir,
     read_info,
+    shard_path,
     sidecar_path,
 )
 from php_cli.dataset.reader import Dataset, validate
@@ -84,8 +86,26 @@ def open_raw(root: str | os.PathLike, *, check: bool = True) -> Dataset:
     if missing:
         raise DatasetError(root / INFO_PATH, f"has no scene state to label (no column {missing[0]!r})")
     if check:
-        validate(root)
+        try:
+            validate(root)
+        except DatasetError:
+            raise
+        except (ValueError, KeyError, TypeError) as e:  # what a damaged Parquet footer can still raise
+            raise DatasetError(_damaged_shard(root), f"corrupt ({type(e).__name__}: {e})") from e
     return Dataset(root)
+
+
+def _damaged_shard(root: Path) -> Path:
+    """The first shard whose sha256 differs from its sidecar's, else the dataset folder."""
+    with Dataset(root) as ds:
+        for number in ds.shard_numbers():
+            try:
+                digest = json.loads(sidecar_path(root, number).read_text())["sha256"]
+            except (OSError, ValueError, KeyError, TypeError):
+                return sidecar_path(root, number)
+            if file_sha256(shard_path(root, number)) != digest:
+                return shard_path(root, number)
+    return root
 
 
 def _sidecar_digests(raw: Dataset) -> list[dict[str, Any]]:

@@ -352,6 +352,20 @@ def render_frame(ds, i: int, *, panel: int = 300) -> np.ndarray:
     )
 
 
+def render_labelled_frame(
+    root: str | os.PathLike, episode_index: int, frame_index: int, *, raw: str | os.PathLike | None = None, panel: int = 300
+) -> np.ndarray:
+    """The picture of one frame of the labelled dataset at ``root`` (what ``php view`` draws for one).
+
+    :raises DatasetError: the labelled dataset or its raw dataset cannot be read
+    :raises KeyError, IndexError: no such episode or frame
+    """
+    from php_cli.label.reader import LabelledDataset
+
+    with LabelledDataset(root, raw) as ds:
+        return render_frame(ds, ds.index(episode_index, frame_index), panel=panel)
+
+
 def save_png(path: str | os.PathLike, image: np.ndarray) -> Path:
     """Write an RGB image as PNG (most compressed)."""
     path = Path(path)

@@ -126,10 +126,18 @@ class Traffic:
                     continue  # never drop a car onto the ego's path right in front of it
             lane = int(self._pt_lane[k])
             rec = self.town.lane(lane)
-            path = LanePath([lane], float(self._pt_s[k]))
+            s0 = float(self._pt_s[k])
+            path = LanePath([lane], s0)
             _extend(path, self.town, self.rng)
-            car = Car(self.road, self.town, path, speed=float(self.rng.uniform(0.5, 0.8)) * rec.speed_limit,
-                      params=self.new_params())
+            speed = float(self.rng.uniform(0.5, 0.8)) * rec.speed_limit
+            # Never spawn a car that could not stop for what is ahead: a stop line or another car.
+            room = rec.length - s0 if rec.signal is not None else np.inf
+            for other in self.cars:
+                if other.path.lanes[0] == lane and other.path.s > s0:
+                    room = min(room, other.path.s - s0 - other.LENGTH)
+            if np.isfinite(room):
+                speed = min(speed, float(np.sqrt(max(0.0, 2.0 * 2.5 * (room - 6.0)))))
+            car = Car(self.road, self.town, path, speed=speed, params=self.new_params())
             car.serial = self._serial
             self._serial += 1
             self.cars.append(car)

@@ -1,0 +1,231 @@
+"""The renderer: what each camera sees, near-plane clipping, markings, determinism."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from highway_env.road.lane import LineType
+
+from php_cli.sensors.boxes import _clip_near
+from php_cli.sensors.camera import CameraRig, project
+from php_cli.sensors.render import RenderConfig, compose_views, render_views
+from php_cli.sensors.testing import crossroads_scene, straight_road_scene, vehicle
+from php_cli.sensors.weather import Weather, get_weather
+from php_cli.world.scene import SIGNAL_GREEN, SIGNAL_RED
+
+RIG = CameraRig.default()
+QUIET = Weather("Test", noise_sigma=0.0)  # clear noon without sensor noise: pixel-exact comparisons
+OVERCAST = replace(QUIET, sun=(0.0, 0.0, 0.0))  # no sun: no shadow beside the boxes
+
+
+def render(scene, weather: Weather = QUIET, seed: int = 0, **config) -> dict[str, np.ndarray]:
+    return render_views(scene, RIG, weather, np.random.default_rng(seed), RenderConfig(**config) if config else None)
+
+
+def centre_changed(a: np.ndarray, b: np.ndarray, half: int = 30) -> float:
+    """Fraction of pixels in the central square that differ by more than a little."""
+    c = a.shape[0] // 2
+    d = np.abs(a[c - half : c + half, c - half : c + half].astype(int) - b[c - half : c + half, c - half : c + half])
+    return float((d.max(axis=-1) > 12).mean())
+
+
+def test_views_are_rgb_images_in_rig_order():
+    views = render(straight_road_scene())
+    assert list(views) == RIG.names
+    for img in views.values():
+        assert img.shape == (224, 224, 3) and img.dtype == np.uint8
+
+
+def test_image_size_is_configurable():
+    rig = CameraRig.default(width=160, height=96, fov=100.0)
+    views = render_views(straight_road_scene(), rig, QUIET, np.random.default_rng(0))
+    assert all(v.shape == (96, 160, 3) for v in views.values())
+
+
+def test_sky_above_and_road_below():
+    front = render(straight_road_scene())["front"].astype(int)
+    sky, road = front[10, 112], front[200, 112]
+    assert sky[2] > sky[0] + 40  # blue
+    assert abs(road[0] - road[2]) < 20 and road.mean() < sky.mean()  # grey, darker
+
+
+def test_front_sees_a_car_ahead_and_back_one_behind():
+    empty = render(straight_road_scene())
+    ahead = render(straight_road_scene(agents=[vehicle(15.0, -5.25)]))
+    behind = render(straight_road_scene(agents=[vehicle(-15.0, -5.25)]))
+    assert centre_changed(empty["front"], ahead["front"]) > 0.03
+    assert centre_changed(empty["back"], behind["back"]) > 0.03
+    # A car behind leaves the front view untouched, and one ahead the back view.
+    np.testing.assert_array_equal(empty["front"], behind["front"])
+    np.testing.assert_array_equal(empty["back"], ahead["back"])
+
+
+def test_side_cameras_see_cars_beside():
+    empty = render(straight_road_scene())
+    left = render(straight_road_scene(agents=[vehicle(0.5, 4.0, np.pi)]))
+    assert centre_changed(empty["left"], left["left"]) > 0.03
+    np.testing.assert_array_equal(empty["right"], left["right"])
+
+
+def test_the_box_lands_where_the_pinhole_model_puts_it():
+    scene = straight_road_scene(agents=[vehicle(20.0, -5.25, length=4.0, height=1.5)])
+    cam = RIG["front"]
+    empty, img = render(straight_road_scene(), OVERCAST)["front"], render(scene, OVERCAST)["front"]
+    changed = np.abs(img.astype(int) - empty).max(axis=-1) > 12
+    # The car's rear face, 18 m ahead: its corners in the image.
+    rear = np.array([[18.0, -5.25 + 0.95, 0.0], [18.0, -5.25 - 0.95, 0.0], [18.0, -5.25, 0.9 * 1.5]])
+    uv, _ = project(rear, scene.ego_pose, cam)
+    u0, u1 = sorted(uv[:2, 0])
+    v_top, v_bottom = uv[2, 1], uv[0, 1]
+    rows, cols = np.nonzero(changed)
+    assert u0 - 2 <= cols.min() and cols.max() <= u1 + 2
+    assert rows.max() <= v_bottom + 2 and rows.min() >= v_top - 12  # the cabin rises above the body
+
+
+def test_lane_markings_are_where_the_lane_edges_are():
+    scene = straight_road_scene(forward=1, backward=0, outer_line=LineType.CONTINUOUS_LINE)
+    cam = RIG["front"]
+    img = render(scene)["front"].astype(int)
+    lane_y = scene.ego_pose[1]
+    for dx in (6.0, 10.0):
+        edge = np.array([[dx, lane_y - 1.75, 0.0], [dx, lane_y + 1.75, 0.0]])
+        centre = np.array([[dx, lane_y, 0.0]])
+        (u_r, v_r), (u_l, v_l) = project(edge, scene.ego_pose, cam)[0]
+        (u_c, v_c) = project(centre, scene.ego_pose, cam)[0][0]
+        right_mark = img[round(v_r), round(u_r)]
+        left_mark = img[round(v_l), round(u_l)]
+        road = img[round(v_c), round(u_c)]
+        assert right_mark.min() > road.max() + 40, (dx, right_mark, road)  # white
+        assert left_mark[0] > road[0] + 40 and left_mark[2] < left_mark[0] - 40  # yellow: the lane's left edge
+        assert road.max() - road.min() < 20  # grey asphalt
+
+
+def test_a_shared_boundary_is_marked_by_either_lane():
+    # Forward lanes: rightmost lane 0 marks its right edge solid, lane 1 its right edge (shared) dashed.
+    scene = straight_road_scene(forward=2, backward=0)
+    img = render(scene)["front"].astype(int)
+    cam = RIG["front"]
+    uv, _ = project(np.array([[x, -3.5, 0.0] for x in np.arange(4.0, 14.0, 0.25)]), scene.ego_pose, cam)
+    bright = np.array([img[round(v), round(u)].min() for u, v in uv])
+    assert (bright > 150).any() and (bright < 120).any()  # dashes and gaps
+
+
+def test_dashes_follow_the_configured_pattern():
+    scene = straight_road_scene(forward=2, backward=0, length=400.0)
+    cam = RIG["front"]
+    img = render(scene, dash_length=3.0, dash_gap=6.0)["front"].astype(int)
+    # The dashed boundary runs 1.75 m to the ego's left; along it, 3 m of every 9 are painted.
+    xs = np.arange(3.0, 12.0, 0.05)
+    uv, _ = project(np.array([[x, -3.5, 0.0] for x in xs]), scene.ego_pose, cam)
+    bright = np.array([img[round(v), round(u)].min() > 150 for u, v in uv])
+    assert 0.25 < bright.mean() < 0.42
+    painted = (xs + 200.0) % 9.0 < 3.0  # dashes start at the lane's start, x = -200
+    assert (bright == painted).mean() > 0.9
+
+
+def test_a_long_lane_under_and_behind_the_camera_renders_cleanly():
+    # A 2 km road: its polygons pass far behind every camera and under the car.
+    scene = straight_road_scene(forward=3, backward=3, length=2000.0)
+    views = render(scene)
+    for name, img in views.items():
+        low = img[-40:].reshape(-1, 3).astype(int)
+        assert np.abs(low - np.median(low, axis=0)).max(axis=-1).mean() < 40, name  # road, no garbage
+
+
+def test_clip_near_keeps_the_part_in_front():
+    quad = np.array([[-1.0, 0.0, -2.0], [1.0, 0.0, -2.0], [1.0, 0.0, 4.0], [-1.0, 0.0, 4.0]])
+    clipped = _clip_near(quad, 0.05)
+    assert len(clipped) == 4 and (clipped[:, 2] >= 0.05 - 1e-12).all()
+    np.testing.assert_allclose(sorted(clipped[:, 2]), [0.05, 0.05, 4.0, 4.0])
+    assert len(_clip_near(quad - [0.0, 0.0, 10.0], 0.05)) == 0
+
+
+def test_a_box_straddling_the_camera_plane_does_not_fill_the_image():
+    # A low car under the front camera, reaching 2.5 m behind it and 2.5 m ahead.
+    empty = render(straight_road_scene())
+    under = render(straight_road_scene(agents=[vehicle(1.0, -5.25, 0.0, length=5.0, height=1.2)]))
+    front = under["front"]
+    np.testing.assert_array_equal(front[:100], empty["front"][:100])  # the sky is still sky
+    changed = np.abs(front.astype(int) - empty["front"]).max(axis=-1) > 12
+    assert 0.05 < changed.mean() < 0.6  # its roof ahead, in the lower part of the image
+    # A tall box around the cameras: seen from inside, every face is a back face; only its
+    # shade on the ground shows.
+    empty = render(straight_road_scene(), OVERCAST)
+    inside = render(straight_road_scene(agents=[vehicle(0.0, -5.25, 0.0, length=8.0, width=3.0, height=3.0)]),
+                    OVERCAST)  # fmt: skip
+    for name in RIG.names:
+        np.testing.assert_array_equal(inside[name][:100], empty[name][:100])
+        assert (inside[name].astype(int) <= empty[name].astype(int) + 1).all()
+
+
+def test_traffic_light_shows_its_state():
+    light = (20.0, -3.5, 0.0, 7.0)  # stop line 20 m ahead across both forward lanes
+    red = render(straight_road_scene(lights=[(*light, SIGNAL_RED)]))["front"].astype(int)
+    green = render(straight_road_scene(lights=[(*light, SIGNAL_GREEN)]))["front"].astype(int)
+    diff = np.abs(red - green).max(axis=-1) > 30
+    rows, cols = np.nonzero(diff)
+    assert len(rows) > 0
+    # The lamps sit on a pole right of the stop line, 3-4 m up: above the horizon, right of centre.
+    assert rows.max() < 112 and cols.min() > 112
+    r, g = red[diff], green[diff]
+    assert ((r[:, 0] > 180) & (r[:, 1] < 110)).any()  # a lit red lamp
+    assert ((g[:, 1] > 180) & (g[:, 0] < 110)).any()  # a lit green lamp
+
+
+def test_crosswalk_is_striped():
+    corners = np.array([[[12.0, -7.0], [15.0, -7.0], [15.0, 7.0], [12.0, 7.0]]])
+    img = render(straight_road_scene(crosswalks=corners))["front"].astype(int)
+    cam = RIG["front"]
+    uv, _ = project(np.array([[13.5, y, 0.0] for y in np.arange(-6.5, 6.5, 0.1)]), np.array([0.0, -5.25, 0.0]), cam)
+    bright = np.array([img[round(v), round(u)].min() > 150 for u, v in uv if 0 <= u < 224])
+    changes = np.count_nonzero(np.diff(bright.astype(int)))
+    assert changes >= 8  # alternating bars
+
+
+def test_all_weathers_differ_and_are_deterministic():
+    from php_cli.sensors.weather import WEATHERS
+
+    scene = crossroads_scene(0)
+    images = {name: render(scene, w, seed=3)["front"] for name, w in WEATHERS.items()}
+    names = list(images)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            assert np.abs(images[a].astype(int) - images[b]).mean() > 2.0, (a, b)
+    for name in ("ClearNoon", "HardRainNoon", "ClearNight"):
+        again = render(scene, get_weather(name), seed=3)["front"]
+        assert again.tobytes() == images[name].tobytes()
+    other = render(scene, get_weather("MidRainNoon"), seed=4)["front"]
+    assert other.tobytes() != images["MidRainNoon"].tobytes()
+
+
+def test_night_is_dark_but_lamps_glow():
+    scene = straight_road_scene(agents=[vehicle(25.0, 1.75, np.pi)], lights=[(20.0, -3.5, 0.0, 7.0, SIGNAL_RED)])
+    night = render(scene, get_weather("ClearNight"))["front"].astype(int)
+    noon = render(scene, get_weather("ClearNoon"))["front"].astype(int)
+    assert night[:100].mean() < 0.3 * noon[:100].mean()  # dark sky
+    assert night.max(axis=-1).max() > 200  # headlights and the red lamp
+    # The ego's headlights light the road just ahead more than the road at the sides.
+    assert night[180, 112].mean() > night[180, 5].mean()
+
+
+def test_compose_views_tiles_in_order():
+    views = render(straight_road_scene())
+    tiled = compose_views(views)
+    assert tiled.shape == (224, 4 * 224 + 3 * 4, 3) and tiled.dtype == np.uint8
+    np.testing.assert_array_equal(tiled[60:, 228 : 228 + 224], views["left"][60:])
+
+
+def test_empty_scene_renders():
+    from php_cli.world.scene import AgentSet, LaneSet, LightSet, SceneState
+
+    scene = SceneState(np.zeros(3), 0.0, np.array([4.8, 2.0]), -1, LaneSet.empty(), AgentSet.empty(), LightSet.empty())
+    views = render(scene)
+    assert all(v.shape == (224, 224, 3) for v in views.values())
+
+
+@pytest.mark.parametrize("weather", ["ClearNoon", "ClearNight"])
+def test_crossroads_renders_in_budget_shape(weather):
+    views = render(crossroads_scene(1), get_weather(weather))
+    assert all(v.std() > 5 for v in views.values())
