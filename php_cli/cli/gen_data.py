@@ -144,7 +144,7 @@ def build(params: dict[str, Any], explicit: set[str], config_path: str | None):
 @seed_option
 @workers_option
 @click.option("--num-shards", type=int, default=1, show_default=True, help="Split the work plan into N parts ...")
-@click.option("--shard-index", type=int, default=0, show_default=True, help="... and make part I (episodes i % N == I).")
+@click.option("--shard-index", type=int, default=0, show_default=True, help="... and make part I (i % N == I).")
 @resume_option
 @overwrite_option
 @click.option("--config", "config_path", type=str, default=None, help="JSON file with the same keys as the flags.")
@@ -168,9 +168,7 @@ def gen_data(ctx: click.Context, config_path: str | None, **params: Any) -> None
     """
     from php_cli.gen.run import GenerationError, generate_dataset
 
-    explicit = {
-        name for name in params if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE
-    }
+    explicit = {name for name in params if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
     cfg, opts = build(params, explicit, config_path)
     try:
         summary = generate_dataset(cfg, opts)
@@ -178,4 +176,8 @@ def gen_data(ctx: click.Context, config_path: str | None, **params: Any) -> None
         raise BadInput(str(e)) from e
     except GenerationError as e:
         raise click.ClickException(str(e)) from e
+    for what, indexes in (("ended with under half the frames", summary["short_episodes"]),
+                          ("ended before their first frame and were left out", summary["empty_episodes"])):  # fmt: skip
+        if indexes:
+            click.echo(f"Warning: episodes {indexes} {what}", err=True)
     emit(summary)

@@ -90,11 +90,17 @@ def _progress(total: int):
 
 @click.command(name="label")
 @click.argument("raw", type=str)
-@click.option("-o", "--output", "output", required=True, type=click.Path(path_type=str), help="Labelled dataset folder.")
-@click.option("--bev-range", metavar="XMIN,YMIN,XMAX,YMAX", help="BEV range in the ego frame [m]. [default: -20,-30,40,30]")
+@click.option(
+    "-o", "--output", "output", required=True, type=click.Path(path_type=str), help="Labelled dataset folder."
+)
+@click.option(
+    "--bev-range", metavar="XMIN,YMIN,XMAX,YMAX", help="BEV range in the ego frame [m]. [default: -20,-30,40,30]"
+)
 @click.option("--nd", metavar="N", help="Double-edges per frame (N_d), >= 1. [default: 30]")
 @click.option("--np", "n_points", metavar="N", help="Points per double-edge (N_p), even, >= 4. [default: 20]")
-@click.option("--plan-distance", metavar="M", help="Look-ahead that plan=1 marks along the expert's path [m]. [default: 40]")
+@click.option(
+    "--plan-distance", metavar="M", help="Look-ahead that plan=1 marks along the expert's path [m]. [default: 40]"
+)
 @workers_option
 @resume_option
 @overwrite_option
@@ -115,10 +121,12 @@ def label(
 
     Labels come from the scene state stored with every raw frame, so a raw dataset can
     be relabelled with another config without simulating again. The labelled dataset
-    holds the labels only and refers to RAW for the images (php_cli.label.LabelledDataset
-    reads both as one). Prints one JSON line: out, frames, seconds,
-    mean_lanes_per_frame, plan_fraction (valid points with plan=1), occupied_fraction
-    (valid points with occ=0). On bad input nothing is written (exit 2).
+    holds the labels only and refers to RAW for the images
+    (php_cli.label.reader.LabelledDataset reads both as one). Prints one JSON line: out,
+    frames, seconds, mean_lanes_per_frame, plan_fraction (valid points with plan=1),
+    occupied_fraction (valid points with occ=0). On bad input nothing is written (exit
+    2). OUT appears only when it is finished; an interrupted run keeps its finished
+    episodes in .OUT.partial beside it, and --resume continues from there.
 
     \b
     Example:
@@ -137,6 +145,11 @@ def label(
             )
     except DatasetError as e:
         raise BadInput(str(e)) from e
+    except KeyboardInterrupt:
+        click.echo(
+            "Interrupted: the finished episodes are kept; add --resume to the same command to continue.", err=True
+        )
+        raise SystemExit(130) from None
     finally:
         for w in caught:
             click.echo(f"Warning: {w.message}", err=True)

@@ -63,7 +63,12 @@ def view(dataset: str, episode: int, frame: int, output: str, topdown_size: int,
         frames = ds.episode_meta(episode)["frames"]
         if not 0 <= frame < frames:
             raise BadInput(f"{dataset}: episode {episode} has {frames} frames (0..{frames - 1}), not frame {frame}")
-        image = render_frame(ds, episode, frame, ViewOptions(topdown_size, metres))
+        if ds.kind == "labelled":  # cameras with the planned lane, and the double-edge BEV panels
+            from php_cli.label.view import render_labelled_frame
+
+            image = render_labelled_frame(dataset, episode, frame)
+        else:
+            image = render_frame(ds, episode, frame, ViewOptions(topdown_size, metres))
     except DatasetError as e:
         raise BadInput(str(e)) from e
     except KeyError as e:

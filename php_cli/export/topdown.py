@@ -126,7 +126,9 @@ def draw_plan(img: np.ndarray, view: TopdownView, scene: SceneState) -> None:
     cv2.circle(img, (int(u), int(v)), max(3, round(0.8 * view.scale)), COLOURS["target"], 2, cv2.LINE_AA)
 
 
-def draw_topdown(scene: SceneState, size_px: int = 448, metres: float = 80.0, view: TopdownView | None = None) -> np.ndarray:
+def draw_topdown(
+    scene: SceneState, size_px: int = 448, metres: float = 80.0, view: TopdownView | None = None
+) -> np.ndarray:
     """The scene from above: ``(size_px, size_px, 3)`` uint8 RGB, ``metres`` across, the ego driving up."""
     view = view or TopdownView(np.asarray(scene.ego_pose, float), size_px, metres, ahead=metres / 4)
     img = np.full((view.size_px, view.size_px, 3), COLOURS["background"], np.uint8)

@@ -31,7 +31,6 @@ from php_cli.sensors.camera import CAMERA_NAMES, CameraRig
 from php_cli.sensors.imu import gps_readings, imu_readings
 from php_cli.sensors.render import render_views
 from php_cli.sensors.weather import get_weather
-from php_cli.world import geometry as geo
 from php_cli.world.scene import SceneState
 from php_cli.world.sim import Episode, EpisodeConfig
 from php_cli.world.towns import get_town
@@ -167,9 +166,7 @@ def _simulate(ep: Episode, cfg: GenConfig, timings: dict[str, float]) -> tuple[_
     if rec.steps:
         last_step, tail_steps = rec.steps[-1], round(cfg.plan_tail / cfg.dt)
         while (
-            not ep.done
-            and odometer[-1] - odometer[last_step] < cfg.plan_horizon
-            and ep.steps - last_step < tail_steps
+            not ep.done and odometer[-1] - odometer[last_step] < cfg.plan_horizon and ep.steps - last_step < tail_steps
         ):
             advance()
     return rec, np.array(xy), np.array(heading)

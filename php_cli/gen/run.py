@@ -94,11 +94,19 @@ def _check_resumable(cfg: GenConfig, opts: RunOptions) -> None:
     for key in ("num_shards", "shard_index"):
         if old.get(key) != new[key]:
             raise DatasetError(out, f"cannot resume: it was generated with {key} {old.get(key)}, not {new[key]}")
-    old_cfg = old.get("config") or {}
-    diff = next(k for k in sorted(set(old_cfg) | set(new["config"])) if old_cfg.get(k) != new["config"].get(k))
-    raise DatasetError(
-        out, f"cannot resume: it was generated with {diff} {old_cfg.get(diff)!r}, not {new['config'].get(diff)!r}"
-    )
+    key, was, now = _first_difference(old.get("config") or {}, new["config"])
+    raise DatasetError(out, f"cannot resume: it was generated with {key} {was!r}, not {now!r}")
+
+
+def _first_difference(old: dict, new: dict, prefix: str = "") -> tuple[str, Any, Any]:
+    """``(dotted key, old value, new value)`` of the first leaf where two config dicts differ."""
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, dict) and isinstance(b, dict) and a != b:
+            return _first_difference(a, b, f"{prefix}{key}.")
+        if a != b:
+            return f"{prefix}{key}", a, b
+    raise ValueError("the configs do not differ")
 
 
 def dataset_info(cfg: GenConfig, opts: RunOptions) -> dict[str, Any]:

@@ -45,7 +45,7 @@ RAW_FRAME_FIELDS: list[pa.Field] = [
     _f("imu.accel", pa.list_(pa.float32(), 2), "m/s^2", "IMU acceleration in the ego frame: longitudinal, lateral"),
     _f("imu.yaw_rate", pa.float32(), "rad/s", "IMU yaw rate, counter-clockwise positive"),
     _f("gps.xy", pa.list_(pa.float64(), 2), "m", "GPS position in the world frame (x east, y north), with noise"),
-    _f("target_point", pa.list_(pa.float32(), 2), "m", "next sparse route waypoint in the ego frame (x forward, y left)"),
+    _f("target_point", pa.list_(pa.float32(), 2), "m", "next sparse route waypoint, ego frame (x forward, y left)"),
     _f("control.steering", pa.float32(), "rad", "expert's steering from this frame on, clipped to +-pi/4"),
     _f("control.acceleration", pa.float32(), "m/s^2", "expert's acceleration from this frame on, clipped to [-6, 3]"),
     *RAW_SCENE_FIELDS,

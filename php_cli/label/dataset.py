@@ -81,7 +81,9 @@ def open_raw(root: str | os.PathLike, *, check: bool = True) -> Dataset:
     root = Path(root)
     info = read_info(root)
     if info.get("kind") != "raw":
-        raise DatasetError(root, f"is a {info.get('kind')} dataset, not a raw one (php label reads php gen-data output)")
+        raise DatasetError(
+            root, f"is a {info.get('kind')} dataset, not a raw one (php label reads php gen-data output)"
+        )
     missing = [c for c in SCENE_COLUMNS if c not in info["features"]]
     if missing:
         raise DatasetError(root / INFO_PATH, f"has no scene state to label (no column {missing[0]!r})")
@@ -152,7 +154,9 @@ def raw_reference(raw: Dataset, out: str | os.PathLike) -> dict[str, Any]:
 _OPEN: dict[tuple[str, str], Dataset] = {}  # per process: raw datasets opened, by (folder, fingerprint)
 
 
-def label_episode(raw_root: str, episode_index: int, cfg: dict[str, Any], fingerprint: str = "") -> dict[str, np.ndarray]:
+def label_episode(
+    raw_root: str, episode_index: int, cfg: dict[str, Any], fingerprint: str = ""
+) -> dict[str, np.ndarray]:
     """The stacked labels of one raw episode (``label_batch`` form), from its scene columns.
 
     :param raw_root: the raw dataset folder
@@ -216,7 +220,9 @@ def _stats_of(ds: Dataset, indexes: list[int], nd: int, n_points: int) -> Iterat
         rows = t.num_rows
 
         def arr(name: str, shape: tuple[int, ...], t: pa.Table = t, rows: int = rows) -> np.ndarray:
-            return t.column(PREFIX + name).combine_chunks().flatten().to_numpy(zero_copy_only=False).reshape(rows, *shape)
+            return (
+                t.column(PREFIX + name).combine_chunks().flatten().to_numpy(zero_copy_only=False).reshape(rows, *shape)
+            )
 
         yield {"valid": arr("valid", (nd,)), "occ": arr("occ", (nd, n_points)), "plan": arr("plan", (nd, n_points))}
 
@@ -240,14 +246,23 @@ def _run_marker(cfg: LabelConfig, ref: dict[str, Any]) -> dict[str, Any]:
 
 
 def _check_resumable(info: dict[str, Any], cfg: LabelConfig, ref: dict[str, Any], where: Path) -> None:
-    """A finished labelled dataset may be continued only with the same config and raw dataset."""
+    """A finished labelled dataset may be continued only with the same config and raw dataset.
+
+    The raw dataset may have grown (new shards, as a resumed ``php gen-data`` adds them),
+    but every shard it was labelled from must still be there unchanged.
+    """
     if info.get("kind") != "labelled":
         raise DatasetError(where, f"is a {info.get('kind')} dataset, not a labelled one; cannot resume it")
     if info.get("config") != cfg.to_dict():
         raise DatasetError(where, "was labelled with another config; use --overwrite to relabel")
-    old = (info.get("raw") or {}).get("path")
-    if old != ref["path"]:
-        raise DatasetError(where, f"was labelled from {old}, not {ref['path']}; use --overwrite to relabel")
+    old = info.get("raw") or {}
+    if old.get("path") != ref["path"]:
+        raise DatasetError(where, f"was labelled from {old.get('path')}, not {ref['path']}; use --overwrite to relabel")
+    kept = {s["sha256"] for s in ref["shards"]}
+    if not all(s.get("sha256") in kept for s in old.get("shards", [])):
+        raise DatasetError(
+            where, f"its raw dataset {ref['path']} changed since it was labelled; use --overwrite to relabel"
+        )
 
 
 def _swap_in(work: Path, out: Path) -> None:
@@ -315,7 +330,8 @@ def label_dataset(
             raise DatasetError(partial / RUN_MARKER, f"unreadable ({e}); run without --resume to start over") from e
         if marker != _run_marker(cfg, ref):
             raise DatasetError(
-                partial, "the unfinished run there used another config or raw dataset; run without --resume to start over"
+                partial,
+                "the unfinished run there used another config or raw dataset; run without --resume to start over",
             )
         work, keep = partial, True
     else:
@@ -325,7 +341,13 @@ def label_dataset(
     if not keep and partial.exists():
         shutil.rmtree(partial)  # a run abandoned earlier and not resumed
     writer = DatasetWriter(
-        work, "labelled", label_schema(cfg), info, key_fields=source.key_fields, max_shard_bytes=max_shard_bytes, resume=keep
+        work,
+        "labelled",
+        label_schema(cfg),
+        info,
+        key_fields=source.key_fields,
+        max_shard_bytes=max_shard_bytes,
+        resume=keep,
     )
     try:
         if work == partial and not keep:

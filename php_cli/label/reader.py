@@ -114,8 +114,10 @@ class _Rows:
         return table.take(pa.array(np.argsort(np.asarray(order, np.int64), kind="stable")))
 
     def _empty(self, columns: tuple[str, ...]) -> pa.Table:
-        pf, _ = self._file(self.ds.shard_numbers()[0])
-        return pf.schema_arrow.empty_table().select(list(columns))
+        shards = self.ds.shard_numbers()
+        if not shards:  # a dataset with no frames: no schema to take types from
+            return pa.table({c: pa.array([]) for c in columns})
+        return self._file(shards[0])[0].schema_arrow.empty_table().select(list(columns))
 
 
 class LabelledDataset:
@@ -145,7 +147,9 @@ class LabelledDataset:
         self._join()
         features = self.raw.features
         names = [c[len(IMAGE_PREFIX) :] for c in features if c.startswith(IMAGE_PREFIX)]
-        self.camera_names: list[str] = [n for n in CAMERA_NAMES if n in names] + [n for n in names if n not in CAMERA_NAMES]
+        self.camera_names: list[str] = [n for n in CAMERA_NAMES if n in names] + [
+            n for n in names if n not in CAMERA_NAMES
+        ]
         self._speed = "ego.speed" if "ego.speed" in features else "scene.ego_speed"
         self._target = "target_point" if "target_point" in features else None
         self._label_rows, self._raw_rows = _Rows(self.labels), _Rows(self.raw)
@@ -186,7 +190,9 @@ class LabelledDataset:
                     self.raw.root,
                     f"episode {index} has {raw_meta['frames']} frames, {self.root} labels {meta['frames']}",
                 )
-            rows.append((index, meta["frames"], meta["shard"], meta["row_start"], raw_meta["shard"], raw_meta["row_start"]))
+            rows.append(
+                (index, meta["frames"], meta["shard"], meta["row_start"], raw_meta["shard"], raw_meta["row_start"])
+            )
         table = np.asarray(rows, np.int64).reshape(-1, 6)
         self._episode, frames = table[:, 0], table[:, 1]
         self._label_shard, self._label_start, self._raw_shard, self._raw_start = table[:, 2:].T
@@ -224,7 +230,14 @@ class LabelledDataset:
         indices = np.asarray(indices, np.int64).reshape(-1)
         e = self._episode_of(indices)
         within = indices % max(len(self), 1) - self._offsets[e]
-        return e, within, self._label_shard[e], self._label_start[e] + within, self._raw_shard[e], self._raw_start[e] + within
+        return (
+            e,
+            within,
+            self._label_shard[e],
+            self._label_start[e] + within,
+            self._raw_shard[e],
+            self._raw_start[e] + within,
+        )
 
     # -- reading -----------------------------------------------------------------------
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from php_cli.label.config import LabelConfig
 from php_cli.label.double_edge import DoubleEdgeLabel
+from php_cli.label.reader import LabelledDataset
 from php_cli.sensors.camera import CameraConfig, CameraRig, project
 from php_cli.world import geometry as geo
 from php_cli.world.scene import SIGNAL_NAMES, SceneState
@@ -79,9 +80,19 @@ def _polylines(image: np.ndarray, lines: Sequence[np.ndarray], colour: RGB, thic
         cv2.polylines(image, [_fixed(p) for p in lines], False, colour, thickness, cv2.LINE_AA, _SHIFT)
 
 
-def _dots(image: np.ndarray, px: np.ndarray, colour: RGB, radius: int) -> None:
-    for u, v in _fixed(px.reshape(-1, 2)):
-        cv2.circle(image, (int(u), int(v)), radius << _SHIFT, colour, -1, cv2.LINE_AA, _SHIFT)
+def _dots(image: np.ndarray, px: np.ndarray, colour: RGB, radius: float | np.ndarray) -> None:
+    """Filled dots at ``px`` (N, 2); ``radius`` [px] one for all or one per dot."""
+    radii = np.broadcast_to(np.round(np.asarray(radius, float) * (1 << _SHIFT)).astype(int), (len(px),))
+    for (u, v), r in zip(_fixed(px.reshape(-1, 2)), radii, strict=True):
+        cv2.circle(image, (int(u), int(v)), int(r), colour, -1, cv2.LINE_AA, _SHIFT)
+
+
+def _point_radius(px: np.ndarray, largest: float) -> np.ndarray:
+    """Dot radius [px] per point of (n, np, 2) double-edges: smaller on short lanes, so their dots stay apart."""
+    nh = px.shape[1] // 2
+    spacing = np.linalg.norm(np.diff(px[:, :nh], axis=1), axis=-1).mean(axis=1) if nh > 1 else np.full(len(px), 9.0)
+    radius = np.clip(0.3 * spacing, 1.0, largest)
+    return np.repeat(radius, px.shape[1])
 
 
 def _dashed_polygon(image: np.ndarray, px: np.ndarray, colour: RGB, dash: float = 4.0) -> None:
@@ -144,7 +155,10 @@ def _target(image: np.ndarray, canvas: BevCanvas, target: np.ndarray) -> None:
     t = np.asarray(target, float)
     inside = x0 <= t[0] <= x1 and y0 <= t[1] <= y1
     if not inside:
-        k = min(abs((x1 if t[0] > 0 else x0) / t[0]) if t[0] else np.inf, abs((y1 if t[1] > 0 else y0) / t[1]) if t[1] else np.inf)
+        k = min(
+            abs((x1 if t[0] > 0 else x0) / t[0]) if t[0] else np.inf,
+            abs((y1 if t[1] > 0 else y0) / t[1]) if t[1] else np.inf,
+        )
         t = t * k * 0.97  # just inside the border
     u, v = canvas.to_px(t)
     r = 5
@@ -187,10 +201,11 @@ def bev_panel(
     px = canvas.to_px(label.points[valid])  # (n, np, 2)
     colour = COLOURS[attribute]
     on = getattr(label, attribute)[valid].astype(bool)
+    largest = float(np.clip(size / 110, 1.5, 3.0))  # dot radius [px]
     if attribute in ("int", "dir"):
         for sel, c in ((~on, GREY), (on, colour)):
             _polylines(plot, [p for p in px[sel, :nh]] + [p for p in px[sel, nh:]], c, 2)
-            _dots(plot, px[sel], c, 2)
+            _dots(plot, px[sel].reshape(-1, 2), c, _point_radius(px[sel], 0.7 * largest))
     else:
         if attribute == "occ" and agents is not None and len(agents):
             for box in canvas.to_px(np.asarray(agents, float)):
@@ -199,8 +214,9 @@ def bev_panel(
         # Two lanes sharing an edge put points in one place: draw each a little into its own lane.
         across = np.concatenate([px[:, nh:], px[:, :nh]], axis=1) - px
         inset = px + _INSET * across
-        _dots(plot, inset[on], colour, 3)
-        _dots(plot, inset[~on], GREY, 3)
+        radius = _point_radius(px, largest).reshape(on.shape)
+        _dots(plot, inset[on], colour, radius[on])
+        _dots(plot, inset[~on], GREY, radius[~on])
     _ego(plot, canvas, ego_size)
     if attribute == "plan":
         _target(plot, canvas, label.target_point)
@@ -291,7 +307,9 @@ def agent_boxes(scene: SceneState) -> np.ndarray:
         return np.zeros((0, 4, 2))
     pose = np.asarray(scene.ego_pose, float)
     xy = geo.to_frame(np.asarray(a.xy, float), pose)
-    return geo.box_corners(xy, np.asarray(a.heading, float) - pose[2], np.asarray(a.length, float), np.asarray(a.width, float))
+    return geo.box_corners(
+        xy, np.asarray(a.heading, float) - pose[2], np.asarray(a.length, float), np.asarray(a.width, float)
+    )
 
 
 def render_label(
@@ -333,8 +351,8 @@ def render_label(
     return np.concatenate([rows[0], gap, *rows[1:], foot], axis=0)
 
 
-def render_frame(ds, i: int, *, panel: int = 300) -> np.ndarray:
-    """The picture of frame ``i`` of a :class:`~php_cli.label.reader.LabelledDataset` (Figures 3 and 5)."""
+def render_frame(ds: LabelledDataset, i: int, *, panel: int = 300) -> np.ndarray:
+    """The picture of frame ``i`` of a labelled dataset (Figures 3 and 5)."""
     frame = ds.frame(i)
     scene = ds.scene(i)
     key = ds.labels.episode_key(frame["episode_index"])
@@ -353,15 +371,18 @@ def render_frame(ds, i: int, *, panel: int = 300) -> np.ndarray:
 
 
 def render_labelled_frame(
-    root: str | os.PathLike, episode_index: int, frame_index: int, *, raw: str | os.PathLike | None = None, panel: int = 300
+    root: str | os.PathLike,
+    episode_index: int,
+    frame_index: int,
+    *,
+    raw: str | os.PathLike | None = None,
+    panel: int = 300,
 ) -> np.ndarray:
     """The picture of one frame of the labelled dataset at ``root`` (what ``php view`` draws for one).
 
     :raises DatasetError: the labelled dataset or its raw dataset cannot be read
     :raises KeyError, IndexError: no such episode or frame
     """
-    from php_cli.label.reader import LabelledDataset
-
     with LabelledDataset(root, raw) as ds:
         return render_frame(ds, ds.index(episode_index, frame_index), panel=panel)
 

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from php_cli.sensors.background import haze, headlight
-from php_cli.sensors.camera import CameraConfig, _intrinsics, camera_from_world, ego_from_world
+from php_cli.sensors.camera import CameraConfig, camera_from_world, camera_matrix, ego_from_world
 from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.ground import ONE, SHIFT
 from php_cli.sensors.weather import Weather
@@ -88,10 +88,14 @@ LIGHT = Template.of(
     [
         (0.0, 0.0, 0.14, 0.14, 0.0, LIGHT_POLE_HEIGHT, 0.0, (96, 98, 100), False, 0, ALL),
         (0.0, 0.0, 0.32, 0.42, LIGHT_POLE_HEIGHT, _TOP, 0.0, (32, 34, 30), False, 1, ALL),
-        *[(-0.18, 0.0, 0.0, 0.26, _TOP - 0.31 - 0.32 * k, _TOP - 0.05 - 0.32 * k, 1.0, (0, 0, 0), True, 2, REAR_ONLY)
-          for k in range(3)],  # fmt: skip
+        *[
+            (-0.18, 0.0, 0.0, 0.26, _TOP - 0.31 - 0.32 * k, _TOP - 0.05 - 0.32 * k, 1.0, (0, 0, 0), True, 2, REAR_ONLY)
+            for k in range(3)
+        ],  # fmt: skip
     ]
 )
+
+
 def _stack(templates: list[Template]) -> Template:
     """Templates padded to the same number of boxes (padding keeps no face) and stacked: (T, K, ...)."""
     k = max(len(t.mix) for t in templates)
@@ -102,8 +106,12 @@ def _stack(templates: list[Template]) -> Template:
     return Template(*(np.stack([pad(getattr(t, f)) for t in templates]) for f in Template.__dataclass_fields__))
 
 
-AGENT_TEMPLATES = _stack([CAR, TRUCK, PEDESTRIAN, OBSTACLE])  # indexed by _agent_template()
-LAMP_COLOURS = {SIGNAL_RED: (255.0, 40.0, 30.0), SIGNAL_YELLOW: (255.0, 190.0, 20.0), SIGNAL_GREEN: (40.0, 255.0, 110.0)}
+AGENT_TEMPLATES = _stack([CAR, TRUCK, PEDESTRIAN, OBSTACLE])  # 0 car, 1 truck, 2 pedestrian, 3 obstacle
+LAMP_COLOURS = {
+    SIGNAL_RED: (255.0, 40.0, 30.0),
+    SIGNAL_YELLOW: (255.0, 190.0, 20.0),
+    SIGNAL_GREEN: (40.0, 255.0, 110.0),
+}
 
 
 @dataclass
@@ -197,7 +205,13 @@ def scene_quads(scene: SceneState, weather: Weather, config: RenderConfig) -> Qu
         idx = np.flatnonzero(rel[:, 0] ** 2 + rel[:, 1] ** 2 < config.max_distance**2)
         take = lambda v: np.take(v, idx, axis=0).astype(float)  # noqa: E731
         kind = np.take(agents.kind, idx)
-        xy, h, ln, wd, ht = take(agents.xy), take(agents.heading), take(agents.length), take(agents.width), take(agents.height)
+        xy, h, ln, wd, ht = (
+            take(agents.xy),
+            take(agents.heading),
+            take(agents.length),
+            take(agents.width),
+            take(agents.height),
+        )
         albedo = np.take(_agent_colours(np.ascontiguousarray(agents.kind, np.int8).tobytes()), idx, axis=0)
         group = np.arange(len(idx))
         centres.append(np.column_stack([xy, ht / 2]))
@@ -216,7 +230,9 @@ def scene_quads(scene: SceneState, weather: Weather, config: RenderConfig) -> Qu
             first = sum(len(c) for c in centres)
             centres.append(np.column_stack([base, np.full(len(base), _TOP / 2)]))
             ones = np.ones(len(base))
-            boxes = _expand(LIGHT, None, base, h, ones, ones, ones, np.zeros((len(base), 3)), first + np.arange(len(base)))
+            boxes = _expand(
+                LIGHT, None, base, h, ones, ones, ones, np.zeros((len(base), 3)), first + np.arange(len(base))
+            )
             # Per-light lamp colours: the lit one bright, the others dark glass tinted by their colour.
             lamp_rgb = np.zeros((len(base), len(LIGHT.mix), 3))
             lit = np.zeros((len(base), len(LIGHT.mix)), bool)
@@ -254,7 +270,7 @@ def _light(pts, normal, albedo, emissive, weather: Weather, ego: np.ndarray) -> 
         to_ego = ego_from_world(ego)
         ego_xy = pts.mean(axis=1) @ to_ego[:3, :3].T + to_ego[:3, 3]
         facing = np.maximum(-(normal[:, :2] @ np.array([np.cos(ego[2]), np.sin(ego[2])])), 0.0)
-        light = light + 1.6 * headlight(ego_xy[:, :2], weather) * (0.3 + 0.7 * facing)[:, None]
+        light = light + 0.9 * headlight(ego_xy[:, :2], weather) * (0.3 + 0.7 * facing)[:, None]
     colour = albedo * light
     if weather.night:
         colour[emissive] = albedo[emissive]
@@ -274,6 +290,15 @@ def _clip_near(poly: np.ndarray, near: float) -> np.ndarray:
     return np.array(out)
 
 
+@lru_cache(maxsize=64)
+def _frustum(cam: CameraConfig) -> np.ndarray:
+    """Unit normals (4, 3) of the side planes through the camera centre, outward: ``n . p > 0`` is
+    outside (right, left, bottom, top), a pixel beyond the image border."""
+    f, hw, hh = cam.focal, cam.width / 2 + 1, cam.height / 2 + 1
+    planes = np.array([[f, 0, -hw], [-f, 0, -hw], [0, f, -hh], [0, -f, -hh]])
+    return planes / np.linalg.norm(planes, axis=1, keepdims=True)
+
+
 def draw_quads(image: np.ndarray, quads: Quads, ego_pose: np.ndarray, cam: CameraConfig, weather: Weather,
                config: RenderConfig) -> None:  # fmt: skip
     """Paint the quads ``cam`` sees onto its image, far to near, clipped at the near plane.
@@ -286,9 +311,7 @@ def draw_quads(image: np.ndarray, quads: Quads, ego_pose: np.ndarray, cam: Camer
     m = camera_from_world(ego_pose, cam)
     rot, trans = m[:3, :3], m[:3, 3]
     cam_pos = -rot.T @ trans
-    f, hw, hh = cam.focal, cam.width / 2 + 1, cam.height / 2 + 1
-    # Frustum planes through the camera centre: n . p > 0 outside (right, left, bottom, top), and near.
-    planes = np.array([[f, 0, -hw], [-f, 0, -hw], [0, f, -hh], [0, -f, -hh]]) / np.hypot(f, [hw, hw, hh, hh])[:, None]
+    f, k, planes = cam.focal, camera_matrix(cam), _frustum(cam)
     gc = quads.centre @ rot.T + trans
     out = (gc @ planes.T > quads.radius[:, None]).any(axis=1) | (gc[:, 2] < config.near - quads.radius)
     sel = np.flatnonzero(~np.take(out, quads.group))
@@ -304,7 +327,7 @@ def draw_quads(image: np.ndarray, quads: Quads, ego_pose: np.ndarray, cam: Camer
     z = pc[..., 2]
     inside = z.min(axis=1) >= config.near
     with np.errstate(divide="ignore", invalid="ignore"):
-        uv = pc[..., :2] / np.where(inside[:, None], z, 1.0)[..., None] * f + _intrinsics(cam)[:2, 2]
+        uv = pc[..., :2] / np.where(inside[:, None], z, 1.0)[..., None] * f + k[:2, 2]
     # Shoelace area [px^2]; quads crossing the near plane always count as large.
     u, v = uv[..., 0], uv[..., 1]
     area = 0.5 * np.abs((u[:, 0] - u[:, 2]) * (v[:, 1] - v[:, 3]) - (u[:, 1] - u[:, 3]) * (v[:, 0] - v[:, 2]))
@@ -319,14 +342,15 @@ def draw_quads(image: np.ndarray, quads: Quads, ego_pose: np.ndarray, cam: Camer
     order = np.lexsort((np.take(quads.order, sel), -np.take(gdist, np.take(quads.group, sel))))
     sel, pc, uv, inside, emissive = sel[order], pc[order], uv[order], inside[order], emissive[order]
     # Fog by each quad's own distance; lamps shine through it more.
-    mid = pc.mean(axis=1)
-    fog = haze(np.sqrt(np.einsum("ij,ij->i", mid, mid)), weather, config) * np.where(emissive, 0.5, 1.0)
+    mid = (pc[:, 0] + pc[:, 1] + pc[:, 2] + pc[:, 3]) * 0.25
+    fog = haze(np.sqrt(np.einsum("ij,ij->i", mid, mid)), weather, config)
+    if emissive.any():
+        fog[emissive] *= 0.5
     colour = np.take(quads.colour, sel, axis=0) * (1 - fog[:, None]) + fog[:, None] * np.asarray(weather.fog_colour)
     fixed = np.round(np.clip(uv, -1e6, 1e6) * ONE).astype(np.int32)
     aa = cv2.LINE_AA if config.antialias else cv2.LINE_8
     glow = weather.night and bool(emissive.any())
     halo = np.zeros_like(image) if glow else None
-    k = _intrinsics(cam)
     for j, (col, ok, lamp) in enumerate(zip(colour.tolist(), inside.tolist(), emissive.tolist(), strict=True)):
         if ok:
             poly = fixed[j]

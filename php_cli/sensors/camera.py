@@ -49,7 +49,7 @@ class CameraConfig:
 
     def intrinsics(self) -> np.ndarray:
         """The 3x3 camera matrix K (pixels from normalised camera coordinates)."""
-        return _intrinsics(self).copy()
+        return camera_matrix(self).copy()
 
     def rotation(self) -> np.ndarray:
         """3x3 rotation taking ego-frame vectors into the camera frame (rows: right, down, forward)."""
@@ -71,7 +71,8 @@ class CameraConfig:
 
 
 @lru_cache(maxsize=256)
-def _intrinsics(cam: CameraConfig) -> np.ndarray:
+def camera_matrix(cam: CameraConfig) -> np.ndarray:
+    """``cam.intrinsics()`` cached and read-only, for hot paths."""
     f = cam.focal
     k = np.array([[f, 0.0, (cam.width - 1) / 2.0], [0.0, f, (cam.height - 1) / 2.0], [0.0, 0.0, 1.0]])
     k.flags.writeable = False  # cached and shared
@@ -98,9 +99,7 @@ def default_cameras(
     """The four roof cameras: front, left, right and back, a little apart around the roof centre."""
     mounts = {"front": (1.0, 0.0, 0.0), "left": (0.0, 0.5, math.pi / 2), "right": (0.0, -0.5, -math.pi / 2),
               "back": (-1.5, 0.0, math.pi)}  # fmt: skip
-    return tuple(
-        CameraConfig(name, width, height, fov, x, y, z, yaw, pitch) for name, (x, y, yaw) in mounts.items()
-    )
+    return tuple(CameraConfig(name, width, height, fov, x, y, z, yaw, pitch) for name, (x, y, yaw) in mounts.items())
 
 
 @dataclass(frozen=True)
@@ -155,12 +154,10 @@ class CameraRig:
 
 def ego_from_world(ego_pose: np.ndarray) -> np.ndarray:
     """4x4 transform of world points into the ego frame; ``ego_pose = (x, y, heading)``."""
-    x, y, h = (float(v) for v in ego_pose)
+    x, y, h = ego_pose.tolist() if isinstance(ego_pose, np.ndarray) else map(float, ego_pose)
     c, s = math.cos(h), math.sin(h)
-    out = np.eye(4)
-    out[:2, :2] = [[c, s], [-s, c]]
-    out[:2, 3] = [-(c * x + s * y), s * x - c * y]
-    return out
+    return np.array([[c, s, 0.0, -(c * x + s * y)], [-s, c, 0.0, s * x - c * y], [0.0, 0.0, 1.0, 0.0],
+                     [0.0, 0.0, 0.0, 1.0]])  # fmt: skip
 
 
 def camera_from_world(ego_pose: np.ndarray, cam: CameraConfig) -> np.ndarray:
@@ -181,7 +178,7 @@ def project(points_world: np.ndarray, ego_pose: np.ndarray, cam: CameraConfig) -
     pc = pts @ m[:3, :3].T + m[:3, 3]  # (N, 3) camera frame
     depth = pc[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        uvw = pc @ _intrinsics(cam).T
+        uvw = pc @ camera_matrix(cam).T
         uv = uvw[:, :2] / depth[:, None]
     uv[depth <= 0] = np.nan
     return uv, depth
@@ -190,7 +187,7 @@ def project(points_world: np.ndarray, ego_pose: np.ndarray, cam: CameraConfig) -
 def ground_homography(ego_pose: np.ndarray, cam: CameraConfig) -> np.ndarray:
     """3x3 homography from world ground points ``(x, y, 1)`` (z = 0) to homogeneous pixels."""
     m = camera_from_world(ego_pose, cam)
-    return _intrinsics(cam) @ m[:3, [0, 1, 3]]
+    return camera_matrix(cam) @ m[:3, [0, 1, 3]]
 
 
 def pixel_rays(cam: CameraConfig) -> np.ndarray:

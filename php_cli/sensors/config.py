@@ -10,6 +10,7 @@ class RenderConfig:
     max_distance: float = 90.0  # boxes and lights farther than this from the ego are culled [m]
     ground_range: float = 80.0  # half-size of the square ground texture around the ego [m]
     ground_resolution: float = 0.32  # its resolution [m/px]
+    ground_cell: float = 16.0  # the coarse texture is anchored to cells this big and reused within one [m]
     near_range: float = 13.0  # half-size of the fine ground texture used for the nearest rows [m]
     near_resolution: float = 0.065  # [m/px]
     shadow_distance: float = 45.0  # agents farther than this from the ego cast no shadow [m]

@@ -1,11 +1,16 @@
 """The ground plane: what lies on z = 0 around the ego, rasterised into top-down textures.
 
-Per frame the ground's shapes (road surface, pavement, lane markings, zebra crossings,
-stop lines, the agents' shadows) are built once in world coordinates
+Per frame the ground's shapes (road surface, pavement, lane markings, puddles, zebra
+crossings, stop lines, the agents' shadows) are gathered in world coordinates
 (:class:`GroundShapes`), then rasterised into two world-aligned albedo textures: a
 coarse one out to the fog and a fine one for the few metres around the ego, which the
 nearest image rows magnify most. :mod:`php_cli.sensors.background` warps them into the
 cameras.
+
+Towns are static, so what does not move is cached by content, never by position in a
+sequence (the output stays a pure function of the scene): each lane's shapes by a key of
+its geometry, the crossings and stop lines by their corners, and the coarse texture by
+the static content and the grid cell the ego is in.
 """
 
 from __future__ import annotations
@@ -97,6 +102,7 @@ class GroundShapes:
     shadows: np.ndarray  # (A, V, 2) point sets whose hulls are the agents' shadows
     shadow_xy: np.ndarray  # (A, 2) where to sample the ground colour a shadow darkens
     shade: np.ndarray  # (3,) shadow darkening factor
+    static_key: tuple  # identifies everything above but the shadows (what a town keeps still)
 
 
 @dataclass(frozen=True)
@@ -112,8 +118,9 @@ class _LaneShape:
     puddles: np.ndarray  # (Q, PUDDLE_VERTICES, 2), shown on wet roads
 
 
-# Per config, lane key -> shape. Keys carry the lane's id, size, edge end points, width and
-# line types, so a lane of another town or a changed lane never matches a stale entry.
+# Per config, lane key -> shape. Keys (see _lane_keys) carry the lane's id, size, width, line
+# types, end points and centre-point sum, so another town's lane or a changed lane never
+# matches a stale entry.
 _LANE_SHAPES: dict[tuple, dict[tuple, _LaneShape]] = {}
 _LANE_CACHE_SIZE = 20000
 
@@ -180,10 +187,13 @@ def _simplify(centre: np.ndarray, offsets: np.ndarray, max_step: float = 8.0, ma
 
 
 def _lane_keys(lanes, offsets: np.ndarray) -> list[tuple]:
+    """Per lane: id, size, width, line types, junction, its first and last edge points and the
+    sum of its centre points, which tell a lane from any other (or from itself changed)."""
     first = np.take(lanes.left, offsets[:-1], axis=0, mode="clip")  # empty lanes: any point, never used
     last = np.take(lanes.right, offsets[1:] - 1, axis=0, mode="clip")
+    total = np.add.reduceat(lanes.centre.astype(np.float64), np.minimum(offsets[:-1], len(lanes.centre) - 1))
     cols = (lanes.ids, np.diff(offsets), lanes.width, lanes.line_right, lanes.line_left, lanes.junction,
-            first[:, 0], first[:, 1], last[:, 0], last[:, 1])  # fmt: skip
+            first[:, 0], first[:, 1], last[:, 0], last[:, 1], total[:, 0], total[:, 1])  # fmt: skip
     return list(zip(*(c.tolist() for c in cols), strict=True))
 
 
@@ -294,7 +304,9 @@ def ground_shapes(scene: SceneState, weather: Weather, config: RenderConfig) -> 
             _ASSEMBLED.clear()
         _ASSEMBLED[key] = part
     shadows, shadow_xy, shade = _shadows(scene, weather, config)
-    return GroundShapes(*part, paint=_paint(scene, config), shadows=shadows, shadow_xy=shadow_xy, shade=shade)
+    paint, paint_key = _paint(scene, config)
+    return GroundShapes(*part, paint=paint, shadows=shadows, shadow_xy=shadow_xy, shade=shade,
+                        static_key=(key, paint_key))  # fmt: skip
 
 
 def _assemble(shapes: list[_LaneShape]) -> tuple:
@@ -316,8 +328,9 @@ def _assemble(shapes: list[_LaneShape]) -> tuple:
 _PAINT: dict[bytes, np.ndarray] = {}
 
 
-def _paint(scene: SceneState, config: RenderConfig) -> np.ndarray:
-    """Zebra bars and stop lines as (Q, 4, 2) quads of white paint, none overlapping (cached: static)."""
+def _paint(scene: SceneState, config: RenderConfig) -> tuple[np.ndarray, bytes]:
+    """Zebra bars and stop lines as (Q, 4, 2) quads of white paint, none overlapping (cached: static),
+    and their cache key."""
     lights = scene.lights
     key = b"".join(np.ascontiguousarray(a).tobytes() for a in (scene.crosswalks.corners, lights.xy, lights.heading,
                                                                 lights.width))  # fmt: skip
@@ -328,7 +341,7 @@ def _paint(scene: SceneState, config: RenderConfig) -> np.ndarray:
         if len(_PAINT) > 256:
             _PAINT.clear()
         _PAINT[key] = quads
-    return quads
+    return quads, key
 
 
 def _build_paint(scene: SceneState, config: RenderConfig) -> np.ndarray:
@@ -393,7 +406,7 @@ def _blotches() -> np.ndarray:
     return (noise / noise.std()).astype(np.float32)
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=12)  # two textures x the presets' six wetness levels
 def _tiled_background(size: int, resolution: float, colour: tuple[float, float, float]) -> np.ndarray:
     """A ground albedo (size + tile)^2 with faint world-anchored blotches, periodic in ``tile`` texels."""
     tile = round(TILE_PERIOD / resolution)
@@ -405,21 +418,40 @@ def _tiled_background(size: int, resolution: float, colour: tuple[float, float, 
     return np.clip(out, 0, 255).astype(np.uint8)
 
 
+_FAR: dict[tuple, GroundTexture] = {}  # recent coarse textures by static content and cell
+
+
 def rasterise_ground(scene: SceneState, weather: Weather, config: RenderConfig) -> Ground:
-    """The frame's two ground textures."""
+    """The frame's two ground textures.
+
+    The coarse texture shows only what a town keeps still and is anchored to a grid of
+    ``config.ground_cell`` cells, so consecutive frames in the same cell share it (a pure
+    cache: its content depends on the static scene, the cell and the weather only). The
+    fine one, redrawn every frame around the ego, also carries the agents' shadows.
+    """
     shapes = ground_shapes(scene, weather, config)
-    ego = scene.ego_pose[:2]
-    return Ground(
-        far=rasterise(shapes, ego, weather, config, config.ground_range, config.ground_resolution),
-        near=rasterise(shapes, ego, weather, config, config.near_range, config.near_resolution),
-    )
+    ego = np.asarray(scene.ego_pose[:2], dtype=float)
+    cell = np.floor(ego / config.ground_cell).astype(np.int64)
+    key = (shapes.static_key, tuple(cell.tolist()), weather.wetness, weather.sky_horizon, config)
+    far = _FAR.get(key)
+    if far is None:
+        # The cell's texture reaches ground_range beyond every point of the cell.
+        lo = cell * config.ground_cell - config.ground_range
+        span = 2 * config.ground_range + config.ground_cell
+        far = rasterise(shapes, lo, span, weather, config, config.ground_resolution, shadows=False)
+        if len(_FAR) >= 4:
+            _FAR.pop(next(iter(_FAR)))
+        _FAR[key] = far
+    near_lo = ego - config.near_range
+    near = rasterise(shapes, near_lo, 2 * config.near_range, weather, config, config.near_resolution, shadows=True)
+    return Ground(far=far, near=near)
 
 
-def rasterise(shapes: GroundShapes, ego: np.ndarray, weather: Weather, config: RenderConfig, half: float,
-              res: float) -> GroundTexture:  # fmt: skip
-    """One texture of half-size ``half`` [m] at ``res`` [m/px] around ``ego``, texels on the world grid."""
-    size = 2 * int(math.ceil(half / res))
-    corner = np.floor(np.asarray(ego, dtype=float) / res).astype(np.int64) - size // 2  # corner texel index
+def rasterise(shapes: GroundShapes, lo: np.ndarray, span: float, weather: Weather, config: RenderConfig,
+              res: float, shadows: bool) -> GroundTexture:  # fmt: skip
+    """A square texture covering at least ``lo .. lo + span`` [m] at ``res`` [m/px], texels on the world grid."""
+    corner = np.floor(np.asarray(lo, dtype=float) / res).astype(np.int64)  # corner texel index
+    size = int(math.ceil(span / res)) + 1
     origin = corner * res
     lo, hi = origin, origin + size * res
     tile = round(TILE_PERIOD / res)
@@ -459,7 +491,7 @@ def rasterise(shapes: GroundShapes, ego: np.ndarray, weather: Weather, config: R
             cv2.fillPoly(image, fixed(np.compress(vis, p, axis=0)), colour, aa, SHIFT)
 
     # Shadows, opaque in the darkened colour of the ground under each agent, below the paint.
-    if len(shapes.shadows):
+    if shadows and len(shapes.shadows):
         cell = np.floor((shapes.shadow_xy - origin) / res).astype(np.int64)
         inside = ((cell >= 0) & (cell < size)).all(axis=1)
         if inside.any():

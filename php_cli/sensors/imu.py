@@ -55,7 +55,9 @@ def imu_readings(
     accel_world = ((p2 - p1) - (p1 - p0)) / dt**2
     h = pad_h[k + 2]
     c, s = np.cos(h), np.sin(h)
-    accel = np.stack([c * accel_world[:, 0] + s * accel_world[:, 1], -s * accel_world[:, 0] + c * accel_world[:, 1]], -1)
+    accel = np.stack(
+        [c * accel_world[:, 0] + s * accel_world[:, 1], -s * accel_world[:, 0] + c * accel_world[:, 1]], -1
+    )
     yaw_rate = geo.wrap_to_pi(pad_h[k + 2] - pad_h[k + 1]) / dt
     accel = accel + rng.normal(0.0, config.accel_sigma, accel.shape)
     yaw_rate = yaw_rate + rng.normal(0.0, config.yaw_rate_sigma, yaw_rate.shape)

@@ -14,10 +14,10 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from php_cli.sensors.background import render_background
 from php_cli.sensors.boxes import draw_quads, scene_quads
 from php_cli.sensors.camera import CameraRig
 from php_cli.sensors.config import RenderConfig
-from php_cli.sensors.background import render_background
 from php_cli.sensors.ground import rasterise_ground
 from php_cli.sensors.weather import Weather
 from php_cli.world.scene import SceneState
@@ -89,7 +89,9 @@ def _rain_bank(width: int, height: int, rain: float) -> np.ndarray:
     return layer
 
 
-def compose_views(images: dict[str, np.ndarray], order: tuple[str, ...] = ("front", "left", "right", "back")) -> np.ndarray:
+def compose_views(
+    images: dict[str, np.ndarray], order: tuple[str, ...] = ("front", "left", "right", "back")
+) -> np.ndarray:
     """Tile the views side by side with their names, for ``php view`` (uint8 RGB)."""
     names = [n for n in order if n in images] + [n for n in images if n not in order]
     h = max(images[n].shape[0] for n in names)

@@ -43,7 +43,9 @@ def lane_set(
     counts = [len(p) for p in pts]
     centre = np.concatenate(pts) if pts else np.zeros((0, 2))
     left = np.concatenate([geo.offset_polyline(p, w / 2) for p, w in zip(pts, widths, strict=True)]) if pts else centre
-    right = np.concatenate([geo.offset_polyline(p, -w / 2) for p, w in zip(pts, widths, strict=True)]) if pts else centre
+    right = (
+        np.concatenate([geo.offset_polyline(p, -w / 2) for p, w in zip(pts, widths, strict=True)]) if pts else centre
+    )
     none = [LineType.NONE] * n
     return LaneSet(
         ids=np.arange(n, dtype=np.int32),
@@ -134,10 +136,11 @@ def straight_road_scene(
 
 
 def crossroads_scene(seed: int = 0, ego_distance: float = 32.0, arm: float = 130.0) -> SceneState:
-    """A signalised crossroads of two-way, two-lane-each-way roads: ~48 lanes, 15 cars, 3 walkers, 4 lights.
+    """A signalised crossroads of two-way, two-lane-each-way roads: 48 lanes, 14 cars, 3 walkers, a cone,
+    4 lights and 4 zebra crossings.
 
     The ego approaches from the south on the right lane, ``ego_distance`` m before the
-    junction centre; its light is red, the crossing road has green.
+    junction centre; its light is red and a car waits at it, the crossing road has green.
     """
     rng = np.random.default_rng(seed)
     w, box, split = LANE_WIDTH, 15.0, 60.0
@@ -202,7 +205,10 @@ def crossroads_scene(seed: int = 0, ego_distance: float = 32.0, arm: float = 130
                                               8.5 if big else rng.uniform(4.2, 5.0), 2.5 if big else 1.9,
                                               3.2 if big else rng.uniform(1.4, 1.7)))  # fmt: skip
                     r += rng.uniform(14, 45)
-    agents = [agents[i] for i in sorted(rng.permutation(len(agents))[:15])]
+    agents = [agents[i] for i in sorted(rng.permutation(len(agents))[:12])]
+    # Waiting at the ego's red light in the lane to its left; crossing on green: a car in the junction.
+    agents.append(vehicle(0.5 * w, -box - 3.5, np.pi / 2, length=4.4, height=1.45))
+    agents.append(vehicle(-6.0, -0.5 * w, 0.0, length=4.8, height=1.6))
     agents.append(pedestrian(-box + 2.5, -5.0, np.pi / 2))
     agents.append(pedestrian(box - 2.5, 3.0, -np.pi / 2))
     agents.append(pedestrian(-3.0, box - 2.5, 0.0))

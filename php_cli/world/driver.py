@@ -16,6 +16,7 @@ connectors see each other only once they are on the same lane):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -110,15 +111,17 @@ class LanePath:
         """(lane, metres from the driver to that lane's start) for lanes starting within ``horizon``."""
         out = []
         off = -self.s
+        lengths = town.network.lengths
         for lid in self.lanes:
             if off > horizon:
                 break
             out.append((lid, off))
-            off += town.lane(lid).length
+            off += lengths[lid]
         return out
 
     def remaining(self, town: Town) -> float:
-        return sum(town.lane(lid).length for lid in self.lanes) - self.s
+        lengths = town.network.lengths
+        return sum(lengths[lid] for lid in self.lanes) - self.s
 
 
 @dataclass
@@ -147,9 +150,9 @@ class Occupancy:
 def idm(v: float, v0: float, gap: float, dv: float, p: DriverParams) -> float:
     """IDM acceleration [m/s^2] at speed ``v`` toward desired ``v0``, ``gap`` [m] to a leader closing at ``dv``."""
     free = 1.0 - (max(v, 0.0) / max(v0, 0.1)) ** p.delta
-    if not np.isfinite(gap):
+    if gap == math.inf:
         return p.accel * free
-    s_star = p.min_gap + max(0.0, v * p.headway + v * dv / (2.0 * np.sqrt(p.accel * p.decel)))
+    s_star = p.min_gap + max(0.0, v * p.headway + v * dv / (2.0 * math.sqrt(p.accel * p.decel)))
     return p.accel * (free - (s_star / max(gap, 0.1)) ** 2)
 
 
@@ -157,7 +160,7 @@ def arrival_time(distance: float, v: float, accel: float) -> float:
     """Seconds to cover ``distance`` [m] from speed ``v`` [m/s] accelerating at ``accel`` [m/s^2]."""
     if distance <= 0:
         return 0.0
-    return float((-v + np.sqrt(v * v + 2.0 * accel * distance)) / accel)
+    return (-v + math.sqrt(v * v + 2.0 * accel * distance)) / accel
 
 
 def pursuit(position: np.ndarray, heading: float, speed: float, target_at, s: float,
@@ -168,12 +171,12 @@ def pursuit(position: np.ndarray, heading: float, speed: float, target_at, s: fl
     ``beta = atan(tan(delta) / 2)``, i.e. an effective wheelbase of ``length``.
     """
     ld = p.lookahead_min + p.lookahead_gain * speed
-    dx, dy = target_at(s + ld) - position[:2]
-    c, sn = np.cos(heading), np.sin(heading)
-    lateral = -sn * dx + c * dy  # target in the vehicle frame, left positive
-    dist2 = max(float(dx * dx + dy * dy), 1e-6)
+    tx, ty = target_at(s + ld)
+    dx, dy = float(tx - position[0]), float(ty - position[1])
+    lateral = -math.sin(heading) * dx + math.cos(heading) * dy  # target in the vehicle frame, left positive
+    dist2 = max(dx * dx + dy * dy, 1e-6)
     curvature = 2.0 * lateral / dist2
-    return float(np.clip(np.arctan(curvature * length), -STEER_MAX, STEER_MAX))
+    return min(max(math.atan(curvature * length), -STEER_MAX), STEER_MAX)
 
 
 class Driver:
@@ -184,16 +187,20 @@ class Driver:
         self.conflicts = conflicts
         self.p = params
 
-    def desired_speed(self, path: LanePath, v: float) -> float:
+    def desired_speed(self, ahead: list[tuple[int, float]]) -> float:
         """Speed limit ahead, previewed so the driver slows before a slower lane."""
         p = self.p
-        best = np.inf
-        for lid, off in path.ahead(self.town, 60.0):
-            lim = self.town.lane(lid).speed_limit * p.speed_factor
-            best = min(best, lim if off <= 0 else np.sqrt(lim**2 + 2.0 * p.decel * 0.6 * off))
-        return float(best)
+        best = math.inf
+        limits = self.town.network.limits
+        for lid, off in ahead:
+            if off > 60.0:
+                break
+            lim = limits[lid] * p.speed_factor
+            best = min(best, lim if off <= 0 else math.sqrt(lim * lim + 1.2 * p.decel * off))
+        return best
 
-    def leader_gap(self, me, path: LanePath, occ: Occupancy, horizon: float) -> tuple[float, float]:
+    def leader_gap(self, me, path: LanePath, occ: Occupancy, horizon: float,
+                   ahead: list[tuple[int, float]] | None = None) -> tuple[float, float]:
         """Gap [m] (bumper to bumper) and closing speed [m/s] to the nearest thing on the path ahead.
 
         Vehicles are found by lane (cars on the path's lanes, and on connectors that branch
@@ -203,7 +210,9 @@ class Driver:
         v = max(me.speed, 0.0)
         best_gap, best_dv = np.inf, 0.0
         town = self.town
-        for k, (lid, off) in enumerate(path.ahead(town, horizon)):
+        for k, (lid, off) in enumerate(ahead if ahead is not None else path.ahead(town, horizon)):
+            if off > horizon:
+                break
             lanes = [(lid, 0.0)]
             if k > 0:
                 lanes += [(sib, 0.0) for sib in occ.siblings(lid)]
@@ -230,7 +239,7 @@ class Driver:
                         best_gap, best_dv = gap, v - v_j
             state = occ.wall.get(lid)
             if state is not None:
-                gap = off + town.lane(lid).length - me.LENGTH / 2 - 0.5
+                gap = off + town.network.lengths[lid] - me.LENGTH / 2 - 0.5
                 if gap > -1.0:
                     # A yellow light is run when stopping before it needs more than ~3.5 m/s^2.
                     if not (state == "yellow" and gap < v * v / (2 * 3.5) + 1.0) and gap < best_gap:
@@ -255,7 +264,8 @@ class Driver:
             return np.inf
         return float(np.min(s_c[hit]) - 2.0 - me.LENGTH / 2 - 1.0)
 
-    def yield_gap(self, me, path: LanePath, claims: dict[int, list[tuple[object, float, float]]]) -> float:
+    def yield_gap(self, me, path: LanePath, claims: dict[int, list[tuple[object, float, float]]],
+                  ahead: list[tuple[int, float]] | None = None) -> float:
         """Distance [m] from the driver to where it must wait for a conflicting vehicle, or inf.
 
         ``claims[lane]`` lists (vehicle, metres from it to the lane's start, its speed) for
@@ -270,8 +280,11 @@ class Driver:
         p = self.p
         v = max(me.speed, 0.0)
         best = np.inf
-        for k, (lid, off) in enumerate(path.ahead(self.town, 45.0)):
-            for c in self.conflicts.by_lane.get(lid, ()):
+        by_lane = self.conflicts.by_lane
+        for k, (lid, off) in enumerate(ahead if ahead is not None else path.ahead(self.town, 45.0)):
+            if off > 45.0:
+                break
+            for c in by_lane.get(lid, ()):
                 d_me = off + c.s  # metres to the conflict point
                 if d_me < 0.0 or d_me > 60.0:
                     continue  # passed it (clearing it now), or far away
@@ -300,16 +313,19 @@ class Driver:
         p = self.p
         v = max(me.speed, 0.0)
         steer = pursuit(me.position, me.heading, v, lambda x: path.point_at(self.town, x), path.s, p, me.LENGTH)
-        v0 = self.desired_speed(path, v)
         horizon = max(40.0, 4.0 * v + 15.0)
-        gap, dv = self.leader_gap(me, path, occ, horizon)
+        ahead = path.ahead(self.town, max(horizon, 60.0))
+        v0 = self.desired_speed(ahead)
+        gap, dv = self.leader_gap(me, path, occ, horizon, ahead)
         acc = idm(v, v0, gap, dv, p)
-        stop = min(self.yield_gap(me, path, claims), extra_stop)
+        stop = min(self.yield_gap(me, path, claims, ahead), extra_stop)
         if np.isfinite(stop):
             gap_stop = stop - me.LENGTH / 2
             # Too late to stop comfortably before the entry: commit rather than brake into the junction.
             if gap_stop > v * v / (2 * 5.0) - 0.5 or v < 1.0:
                 acc = min(acc, idm(v, v0, max(gap_stop, 0.1), v, p))
-        remaining = path.remaining(self.town)
-        acc = min(acc, idm(v, v0, max(remaining - me.LENGTH / 2, 0.1), v, p)) if remaining < 40.0 else acc
-        return steer, float(np.clip(acc, ACC_MIN, ACC_MAX))
+        last, off = ahead[-1]
+        remaining = off + self.town.network.lengths[last] if len(ahead) == len(path.lanes) else math.inf
+        if remaining < 40.0:
+            acc = min(acc, idm(v, v0, max(remaining - me.LENGTH / 2, 0.1), v, p))
+        return steer, min(max(acc, ACC_MIN), ACC_MAX)

@@ -49,6 +49,9 @@ class TownNetwork(RoadNetwork):
         self.seg_lane = np.concatenate(lane_of)
         self.seg_s0 = np.concatenate(s0)
         self.lane_width = np.array([r.width for r in self.records])
+        # Plain lists: scalar look-ups in the drivers' inner loops are faster than numpy's.
+        self.lengths: list[float] = [float(r.length) for r in self.records]
+        self.limits: list[float] = [float(r.speed_limit) for r in self.records]
         self.lane_length = np.array([r.length for r in self.records])
         cells: dict[tuple[int, int], list[int]] = defaultdict(list)
         lo = np.minimum(self.seg_a, self.seg_a + self.seg_d) - 6.0

@@ -95,7 +95,7 @@ def test_same_seed_same_content_with_any_worker_count(d1, tmp_path):
     assert result.exit_code == 0, result.output
     assert content(tmp_path / "d2").equals(content(out))
     assert Dataset(tmp_path / "d2").episodes.equals(Dataset(out).episodes)
-    other = gen(*SMALL, "-o", tmp_path / "d3", "--seed", "1")
+    assert gen(*SMALL, "-o", tmp_path / "d3", "--seed", "1").exit_code == 0
     assert not content(tmp_path / "d3").equals(content(out))
 
 

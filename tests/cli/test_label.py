@@ -45,9 +45,12 @@ def test_label_then_info(raw, tmp_path):
     info = CliRunner().invoke(cli, ["info", str(out), "--json"])
     assert info.exit_code == 0, info.output
     report = json.loads(info.stdout)
-    assert report["kind"] == "labelled" and report["frames"] == FRAMES == json.loads(
-        CliRunner().invoke(cli, ["info", str(raw), "--json"]).stdout
-    )["frames"]
+    assert (
+        report["kind"] == "labelled"
+        and report["frames"]
+        == FRAMES
+        == json.loads(CliRunner().invoke(cli, ["info", str(raw), "--json"]).stdout)["frames"]
+    )
 
 
 def test_relabel_with_nd_np_and_flags(raw, tmp_path):
@@ -169,7 +172,10 @@ def test_non_empty_output_is_left_untouched(raw, tmp_path):
     (out / "keep.txt").write_text("mine")
     result = run(raw, "-o", out)
     assert result.exit_code == 2
-    assert result.stderr == f"Error: {out}: folder is not empty (use --overwrite to replace it or --resume to continue it)\n"
+    assert (
+        result.stderr
+        == f"Error: {out}: folder is not empty (use --overwrite to replace it or --resume to continue it)\n"
+    )
     assert [p.name for p in out.iterdir()] == ["keep.txt"] and (out / "keep.txt").read_text() == "mine"
     result = run(raw, "-o", out, "--resume")  # not a labelled dataset: refused, untouched
     assert result.exit_code == 2 and result.stderr.startswith("Error: ")
@@ -202,3 +208,14 @@ def test_gen_data_piped_into_label(tmp_path):
     frame = ds.frame(0)
     assert frame["images"]["front"].shape == (32, 32, 3) and frame["label"].num_valid > 0
     assert ds.cameras is not None and ds.cameras.names == ["front", "left", "right", "back"]
+
+
+def test_php_view_draws_a_labelled_frame(raw, tmp_path):
+    import cv2
+
+    summary_of(run(raw, "-o", tmp_path / "lab"))
+    png = tmp_path / "frame.png"
+    result = CliRunner().invoke(cli, ["view", str(tmp_path / "lab"), "--episode", "0", "--frame", "1", "-o", str(png)])
+    assert result.exit_code == 0, result.output
+    image = cv2.imread(str(png))
+    assert image is not None and image.shape[1] > 4 * 200  # four cameras over four BEV panels

@@ -66,7 +66,9 @@ def test_episode_table(episode):
     # The ego speeds up from rest: positive longitudinal acceleration, matching the control.
     accel = np.array(table.column("imu.accel").to_pylist())
     assert accel[0, 0] > 0.5
-    assert np.array(table.column("target_point").to_pylist()) == pytest.approx(np.array([s.target_point for s in scenes]))
+    assert np.array(table.column("target_point").to_pylist()) == pytest.approx(
+        np.array([s.target_point for s in scenes])
+    )
     steer = table.column("control.steering").to_numpy()
     assert np.all(np.abs(steer) <= np.pi / 4 + 1e-6)
 

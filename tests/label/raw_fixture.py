@@ -78,7 +78,9 @@ def episode_scenes(town: str, seed: int, frames: int) -> list[SceneState]:
             s = _with_route(s, [(x, y), (x, y + 70.0)])
         else:
             ego_x = -30.0 + 4.0 * f
-            s = straight_road_scene(ego_x=ego_x, agents=[vehicle(ego_x + 18.0, -1.75), vehicle(ego_x - 5.0, 5.25, np.pi)])
+            s = straight_road_scene(
+                ego_x=ego_x, agents=[vehicle(ego_x + 18.0, -1.75), vehicle(ego_x - 5.0, 5.25, np.pi)]
+            )
             y = s.ego_pose[1]
             s = _with_route(s, [(ego_x, y), (ego_x + 60.0, y)])
         s.ego_speed = 4.0 + f

@@ -241,6 +241,8 @@ def test_a_changed_raw_dataset_is_refused(tmp_path):
     label_dataset(raw, tmp_path / "lab")
     shutil.rmtree(raw)
     write_raw(raw, [("straight", 0, 3)])  # same place, other content
+    with pytest.raises(DatasetError, match="changed since it was labelled"):
+        label_dataset(raw, tmp_path / "lab", resume=True)
     with pytest.raises(DatasetError, match="content fingerprint"):
         LabelledDataset(tmp_path / "lab")
     with pytest.raises(DatasetError, match="has no episode"):

@@ -51,7 +51,9 @@ def test_extrinsics_are_rigid(cam):
 @pytest.mark.parametrize("pose", [(0.0, 0.0, 0.0), (12.0, -7.0, 0.9), (-40.0, 3.0, -2.5)])
 def test_point_on_the_optical_axis_lands_on_the_principal_point(cam, pose):
     # Optical axis in the ego frame: yaw about z, tilted down by the pitch.
-    axis = np.array([math.cos(cam.pitch) * math.cos(cam.yaw), math.cos(cam.pitch) * math.sin(cam.yaw), -math.sin(cam.pitch)])
+    axis = np.array(
+        [math.cos(cam.pitch) * math.cos(cam.yaw), math.cos(cam.pitch) * math.sin(cam.yaw), -math.sin(cam.pitch)]
+    )
     ego = np.array([cam.x, cam.y, cam.z]) + 10.0 * axis
     c, s = math.cos(pose[2]), math.sin(pose[2])
     world = np.array([pose[0] + c * ego[0] - s * ego[1], pose[1] + s * ego[0] + c * ego[1], ego[2]])

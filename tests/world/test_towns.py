@@ -141,11 +141,32 @@ def test_routes_of_default_length(town):
 
 
 def test_signalised_junctions_phase_per_approach(town):
+    """Opposite approaches share a phase; crossing movements green together are known conflicts."""
+    from php_cli.world.conflicts import conflicts_of
+
+    cmap = conflicts_of(town)
     for j in town.junctions:
         if j.kind != "signalised":
             continue
         heads = [h for h in town.signal_heads if h.junction == j.id]
-        assert sorted(h.group for h in heads) == list(range(town.signal_plans[j.id].groups))
+        groups = sorted({h.group for h in heads})
+        assert groups == list(range(town.signal_plans[j.id].groups))
+        for g in groups:
+            same = [h for h in heads if h.group == g]
+            assert len(same) <= 2
+            if len(same) == 2:
+                dh = abs((same[0].heading - same[1].heading + np.pi) % (2 * np.pi) - np.pi)
+                assert dh > np.radians(150), "a shared phase is for opposite approaches"
+        # Connectors that cross while both green must be registered conflicts (left turns yield).
+        for a in j.connectors:
+            for b in j.connectors:
+                ra, rb = town.lane(a), town.lane(b)
+                if a >= b or set(ra.predecessors) & set(rb.predecessors) or set(ra.successors) & set(rb.successors):
+                    continue
+                ga = town.signal_heads[town.lane(ra.predecessors[0]).signal].group
+                gb = town.signal_heads[town.lane(rb.predecessors[0]).signal].group
+                if ga == gb and shapely.LineString(ra.centre).intersects(shapely.LineString(rb.centre)):
+                    assert any(c.other == b for c in cmap.by_lane[a])
         governed = {lane for h in heads for lane in h.lanes}
         starts = {town.lane(c).predecessors[0] for c in j.connectors}
         assert starts == governed, "every approach lane has a light"
@@ -164,11 +185,12 @@ def test_eval_town():
     for j in city.junctions:
         if j.kind == "signalised":
             walks = [c for c in city.crosswalks if c.junction == j.id]
-            heads = {h.group: h for h in city.signal_heads if h.junction == j.id}
+            heads = [h for h in city.signal_heads if h.junction == j.id]
             assert len(walks) == 4
             for cw in walks:
-                assert cw.group in heads
-                assert set(heads[cw.group].lanes) <= set(cw.lanes)
+                assert cw.group in {h.group for h in heads}
+                # Each crossing spans the approach lanes of one arm of its signal group.
+                assert any(h.group == cw.group and set(h.lanes) <= set(cw.lanes) for h in heads)
                 assert np.linalg.norm(cw.end - cw.start) == pytest.approx(4 * 3.5)
 
 
