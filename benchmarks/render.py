@@ -10,8 +10,9 @@ The synthetic scene is a signalised crossroads of two-way roads (48 lanes, 15 ca
 pedestrians, a cone, 4 lights, 4 zebra crossings) with the ego approaching it; the ego
 moves 5 m every frame (10 m/s at the dataset's 2 Hz), so the ground textures are redrawn
 as they would be. Prints per weather the mean and median time of ``render_views`` for
-the four views [ms] and per view, then the mean over all weathers. Goal: at most ~4 ms
-per frame (1 ms per view) on a 2-core machine.
+the four views [ms] and per view, then over all weathers, with the 10th percentile, a
+fair estimate of the cost on an idle machine when other jobs share it (the load average
+is printed too). Goal: at most ~4 ms per frame (1 ms per view) on a 2-core machine.
 
 For comparison it times highway-env's own top-down renderer (pygame, headless) drawing
 one 224x224 image of a 4-lane road with 15 vehicles.
@@ -77,12 +78,11 @@ def time_weathers(scenes: list[SceneState], weathers: list[str], warmup: int = 5
 
 
 def report(title: str, times: dict[str, np.ndarray], views: int = 4) -> None:
-    print(f"\n{title}")
-    print(f"{'weather':16s} {'frame mean':>10s} {'frame p50':>10s} {'view mean':>10s}   [ms]")
-    for name, t in times.items():
-        print(f"{name:16s} {t.mean():10.2f} {np.median(t):10.2f} {t.mean() / views:10.2f}")
-    allt = np.concatenate(list(times.values()))
-    print(f"{'all':16s} {allt.mean():10.2f} {np.median(allt):10.2f} {allt.mean() / views:10.2f}")
+    print(f"\n{title}  (load average {os.getloadavg()[0]:.1f})")
+    print(f"{'weather':16s} {'frame mean':>10s} {'frame p50':>10s} {'frame p10':>10s} {'view mean':>10s}   [ms]")
+    rows = [*times.items(), ("all", np.concatenate(list(times.values())))]
+    for name, t in rows:
+        print(f"{name:16s} {t.mean():10.2f} {np.median(t):10.2f} {np.percentile(t, 10):10.2f} {t.mean() / views:10.2f}")
 
 
 def highway_env_topdown(frames: int) -> float | None:

@@ -8,7 +8,7 @@ A dataset is a folder shared by the raw dataset (``php gen-data``) and the label
                                      shard, row_start, row_stop, frames
     data/shard-NNNNN.parquet         frames; every row has episode_index and frame_index;
                                      a shard holds whole episodes only
-    data/shard-NNNNN.episodes.json   sidecar, written after its shard: the episodes it
+    data/_shard-NNNNN.episodes.json  sidecar, written after its shard: the episodes it
                                      holds, their row ranges, the shard's size and sha256
 
 ``format_version`` is ``"major.minor"``. A reader refuses another major version and
@@ -39,9 +39,9 @@ INFO_PATH = "meta/info.json"
 EPISODES_PATH = "meta/episodes.parquet"
 DATA_DIR = "data"
 SHARD_TEMPLATE = "data/shard-{shard:05d}.parquet"
-SIDECAR_TEMPLATE = "data/shard-{shard:05d}.episodes.json"
+SIDECAR_TEMPLATE = "data/_shard-{shard:05d}.episodes.json"  # "_": pyarrow.dataset skips it
 SHARD_NAME_RE = re.compile(r"^shard-(\d{5,})\.parquet$")
-SIDECAR_NAME_RE = re.compile(r"^shard-(\d{5,})\.episodes\.json$")
+SIDECAR_NAME_RE = re.compile(r"^_shard-(\d{5,})\.episodes\.json$")
 TEMP_NAME_RE = re.compile(r"^\..*\.tmp-[^/]*$")  # what temp_name() makes
 PATH_TEMPLATES = {"info": INFO_PATH, "episodes": EPISODES_PATH, "data": SHARD_TEMPLATE, "sidecar": SIDECAR_TEMPLATE}
 

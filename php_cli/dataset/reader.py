@@ -218,7 +218,7 @@ def _check_shard(root: Path, shard: int, features: dict[str, dict], ranges: list
             group = pf.read_row_group(g)
             episode_index.append(group.column("episode_index").to_numpy())
             frame_index.append(group.column("frame_index").to_numpy())
-    except (OSError, pa.ArrowException) as e:
+    except (OSError, ValueError, pa.ArrowException) as e:  # a corrupt footer can fail to decode (ValueError)
         raise DatasetError(path, f"not readable as Parquet, truncated or corrupt ({_problem(e)})") from e
     episode_index = np.concatenate(episode_index) if episode_index else np.zeros(0, np.int64)
     frame_index = np.concatenate(frame_index) if frame_index else np.zeros(0, np.int64)

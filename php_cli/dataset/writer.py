@@ -23,7 +23,7 @@ episode; other key entries (weather, route_length, ...) are extra columns of
 **Atomicity.** Frames go to a hidden temporary file ``data/.shard-NNNNN.parquet.tmp-PID``;
 once it reaches ``max_shard_bytes`` (so a shard exceeds the bound by at most one
 episode) it is closed, fsynced and renamed to ``data/shard-NNNNN.parquet``, and then its
-sidecar ``data/shard-NNNNN.episodes.json`` is written (atomically). Only a shard with a
+sidecar ``data/_shard-NNNNN.episodes.json`` is written (atomically). Only a shard with a
 sidecar is finished. ``finalize`` writes ``meta/episodes.parquet`` and then
 ``meta/info.json`` last: a folder without ``meta/info.json`` is not a dataset yet.
 

@@ -15,7 +15,6 @@ import json
 import multiprocessing
 import sys
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -131,12 +130,9 @@ def _generate(args: tuple[WorkUnit, GenConfig]) -> EpisodeResult:
         ) from e
 
 
-def generate_dataset(
-    cfg: GenConfig, opts: RunOptions, on_episode: Callable[[EpisodeResult], None] | None = None
-) -> dict[str, Any]:
+def generate_dataset(cfg: GenConfig, opts: RunOptions) -> dict[str, Any]:
     """Generate (this part of) the work plan into ``opts.out``; the summary of the run.
 
-    :param on_episode: called with every episode generated, after it is written
     :return: out, episodes, frames, seconds (wall clock), generated, skipped (kept by
         resume), shards, short_episodes (ended with under half the frames), empty_episodes
         (ended before their first frame, not written), num_shards, shard_index
@@ -169,8 +165,6 @@ def generate_dataset(
                 writer.write_episode(result.key, result.table)
                 if result.frames < cfg.frames / 2:
                     short.append(result.unit.episode_index)
-            if on_episode is not None:
-                on_episode(result)
             bar.update(1)
         bar.close()
         info = writer.finalize()

@@ -116,10 +116,11 @@ def render_background(ground: Ground, ego_pose: np.ndarray, cam: CameraConfig, w
     side, slowly and for nothing): the fine texture from ``near_row`` down, the coarse above.
     """
     g = camera_ground(cam, weather, config)
-    image = g.b.copy()
     top, mid = g.first_row, g.near_row
     if top >= cam.height:
-        return image
+        return g.b.copy()
+    image = np.empty_like(g.b)
+    image[:top] = g.b[:top]  # sky and fully fogged ground; the rows below are composed in place
     border = tuple(float(c) for c in wet(GRASS, weather, 0.3))
     parts = []
     if mid > top:
@@ -128,6 +129,6 @@ def render_background(ground: Ground, ego_pose: np.ndarray, cam: CameraConfig, w
         parts.append(_warp(ground.near, ego_pose, cam, (mid, cam.height), border))
     warped = parts[0] if len(parts) == 1 else np.concatenate(parts)
     rows = slice(top, cam.height)
-    lit = cv2.multiply(warped, g.a[rows], scale=1.0 / A_SCALE)
-    cv2.add(lit, g.b[rows], dst=image[rows])
+    cv2.multiply(warped, g.a[rows], dst=warped, scale=1.0 / A_SCALE)
+    cv2.add(warped, g.b[rows], dst=image[rows])
     return image

@@ -198,68 +198,82 @@ def _box_quads(xy, heading, length, width, z0, z1, faces) -> tuple[np.ndarray, n
 def scene_quads(scene: SceneState, weather: Weather, config: RenderConfig) -> Quads:
     """All agents and traffic lights within ``config.max_distance`` of the ego as lit quads."""
     ego = np.asarray(scene.ego_pose, dtype=float)
-    parts, centres = [], []
+    parts = []
     agents = scene.agents
     if len(agents):
         rel = agents.xy - ego[:2]
         idx = np.flatnonzero(rel[:, 0] ** 2 + rel[:, 1] ** 2 < config.max_distance**2)
-        take = lambda v: np.take(v, idx, axis=0).astype(float)  # noqa: E731
-        kind = np.take(agents.kind, idx)
-        xy, h, ln, wd, ht = (
-            take(agents.xy),
-            take(agents.heading),
-            take(agents.length),
-            take(agents.width),
-            take(agents.height),
-        )
-        albedo = np.take(_agent_colours(np.ascontiguousarray(agents.kind, np.int8).tobytes()), idx, axis=0)
-        group = np.arange(len(idx))
-        centres.append(np.column_stack([xy, ht / 2]))
-        template = np.select([(kind == AGENT_VEHICLE) & (ln <= TRUCK_LENGTH), kind == AGENT_VEHICLE,
-                              kind == AGENT_PEDESTRIAN], [0, 1, 2], 3)  # fmt: skip
-        parts.append(_expand(AGENT_TEMPLATES, template, xy, h, ln, wd, ht, albedo, group))
-    lights = scene.lights
-    if len(lights):
-        h = lights.heading.astype(float)
-        right = np.stack([np.sin(h), -np.cos(h)], axis=-1)
-        base = lights.xy.astype(float) + (lights.width[:, None] / 2 + 0.8) * right  # pole right of the stop line
-        rel = base - ego[:2]
-        sel = rel[:, 0] ** 2 + rel[:, 1] ** 2 < config.max_distance**2
-        if sel.any():
-            base, h, state = base[sel], h[sel], lights.state[sel]
-            first = sum(len(c) for c in centres)
-            centres.append(np.column_stack([base, np.full(len(base), _TOP / 2)]))
-            ones = np.ones(len(base))
-            boxes = _expand(
-                LIGHT, None, base, h, ones, ones, ones, np.zeros((len(base), 3)), first + np.arange(len(base))
-            )
-            # Per-light lamp colours: the lit one bright, the others dark glass tinted by their colour.
-            lamp_rgb = np.zeros((len(base), len(LIGHT.mix), 3))
-            lit = np.zeros((len(base), len(LIGHT.mix)), bool)
-            for k, signal in enumerate((SIGNAL_RED, SIGNAL_YELLOW, SIGNAL_GREEN)):
-                on = state == signal
-                rgb = np.asarray(LAMP_COLOURS[signal])
-                lamp_rgb[:, 2 + k] = np.where(on[:, None], rgb * 1.6, 0.22 * rgb + 10.0)
-                lit[:, 2 + k] = on
-            colour = boxes[6] + lamp_rgb.reshape(-1, 3)  # lamps have mix 1 with a zero parent albedo
-            parts.append(boxes[:6] + (colour, boxes[7] & lit.ravel()) + boxes[8:])
+        if len(idx):
+            parts.append(_agent_quads(agents, idx))
+    if len(scene.lights):
+        part = _light_quads(scene.lights, ego, config.max_distance)
+        if part is not None:
+            parts.append(part)
     if not parts:
         z = np.zeros(0, np.int64)
         return Quads(np.zeros((0, 4, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, bool), z, z, np.zeros((0, 3)),
                      np.zeros(0))  # fmt: skip
-    cxy, heading, length, width, z0, z1, colour, emissive, order, faces, group = (
-        np.concatenate(p) for p in zip(*parts, strict=True)
-    )
-    pts, normal, box = _box_quads(cxy, heading, length, width, z0, z1, faces)
-    albedo, emissive, group = np.take(colour, box, axis=0), np.take(emissive, box), np.take(group, box)
-    centre = np.concatenate(centres)
-    # Bounding radius per group: the farthest quad corner from its centre.
-    gap = pts - np.take(centre, group, axis=0)[:, None, :]
-    reach = np.sqrt(np.einsum("ijk,ijk->ij", gap, gap).max(axis=1))
-    radius = np.zeros(len(centre))
-    np.maximum.at(radius, group, reach)
+    first = np.cumsum([0] + [len(p[5]) for p in parts[:-1]])  # renumber each part's groups after the previous
+    pts, normal, albedo, emissive, group, centre, radius, order = (
+        np.concatenate(v) for v in zip(*[(*p[:4], p[4] + f, *p[5:]) for p, f in zip(parts, first, strict=True)],
+                                       strict=True)
+    )  # fmt: skip
     return Quads(pts, normal, _light(pts, normal, albedo, emissive, weather, ego), emissive & weather.night, group,
-                 np.take(order, box), centre, radius)  # fmt: skip
+                 order, centre, radius)  # fmt: skip
+
+
+def _agent_quads(agents, idx: np.ndarray) -> tuple:
+    """(points, normal, albedo, emissive, group, centre, radius, order) of the agents ``idx``."""
+    take = lambda v: np.take(v, idx, axis=0).astype(float)  # noqa: E731
+    kind = np.take(agents.kind, idx)
+    xy, h, ln, wd, ht = (take(v) for v in (agents.xy, agents.heading, agents.length, agents.width, agents.height))
+    albedo = np.take(_agent_colours(np.ascontiguousarray(agents.kind, np.int8).tobytes()), idx, axis=0)
+    template = np.select([(kind == AGENT_VEHICLE) & (ln <= TRUCK_LENGTH), kind == AGENT_VEHICLE,
+                          kind == AGENT_PEDESTRIAN], [0, 1, 2], 3)  # fmt: skip
+    boxes = _expand(AGENT_TEMPLATES, template, xy, h, ln, wd, ht, albedo, np.arange(len(idx)))
+    pts, normal, box = _box_quads(*boxes[:6], boxes[9])
+    centre = np.column_stack([xy, ht / 2])
+    radius = np.sqrt((ln / 2 + 0.05) ** 2 + (wd / 2) ** 2 + (ht / 2) ** 2)  # a box about its centre, lamps proud
+    return (pts, normal, np.take(boxes[6], box, axis=0), np.take(boxes[7], box), np.take(boxes[10], box), centre,
+            radius, np.take(boxes[8], box))  # fmt: skip
+
+
+_LIGHT_GEOMETRY: dict[bytes, tuple] = {}  # light set geometry -> its quads, all but the lamp colours
+
+
+def _light_quads(lights, ego: np.ndarray, max_distance: float) -> tuple | None:
+    """The traffic lights within ``max_distance`` as quads, lamps coloured by their state."""
+    h = lights.heading.astype(float)
+    right = np.stack([np.sin(h), -np.cos(h)], axis=-1)
+    base = lights.xy.astype(float) + (lights.width[:, None] / 2 + 0.8) * right  # pole right of the stop line
+    rel = base - ego[:2]
+    sel = np.flatnonzero(rel[:, 0] ** 2 + rel[:, 1] ** 2 < max_distance**2)
+    if not len(sel):
+        return None
+    base, h = np.take(base, sel, axis=0), np.take(h, sel)
+    key = base.tobytes() + h.tobytes()
+    geometry = _LIGHT_GEOMETRY.get(key)
+    if geometry is None:
+        ones = np.ones(len(base))
+        boxes = _expand(LIGHT, None, base, h, ones, ones, ones, np.zeros((len(base), 3)), np.arange(len(base)))
+        pts, normal, box = _box_quads(*boxes[:6], boxes[9])
+        slot = np.tile(np.arange(len(LIGHT.mix)), len(base))  # template row of each box
+        geometry = (pts, normal, np.take(boxes[6], box, axis=0), np.take(boxes[10], box), np.take(slot, box),
+                    np.take(boxes[8], box), np.column_stack([base, np.full(len(base), _TOP / 2)]))  # fmt: skip
+        if len(_LIGHT_GEOMETRY) > 256:
+            _LIGHT_GEOMETRY.clear()
+        _LIGHT_GEOMETRY[key] = geometry
+    pts, normal, albedo, group, slot, order, centre = geometry
+    # Lamp rows 2, 3, 4 (red, yellow, green): the lit one bright, the others dark glass tinted by their colour.
+    state = np.take(lights.state, sel)
+    lamp = slot - 2
+    signal = np.array([SIGNAL_RED, SIGNAL_YELLOW, SIGNAL_GREEN])[np.clip(lamp, 0, 2)]
+    on = (lamp >= 0) & (np.take(state, group) == signal)
+    rgb = np.array([LAMP_COLOURS[SIGNAL_RED], LAMP_COLOURS[SIGNAL_YELLOW], LAMP_COLOURS[SIGNAL_GREEN]])
+    rgb = np.take(rgb, np.clip(lamp, 0, 2), axis=0)
+    colour = albedo + np.where((lamp >= 0)[:, None], np.where(on[:, None], 1.6 * rgb, 0.22 * rgb + 10.0), 0.0)
+    radius = np.full(len(centre), 2.1)  # the housing's top corners, 2 m above the centre
+    return pts, normal, colour, on, group, centre, radius, order
 
 
 def _light(pts, normal, albedo, emissive, weather: Weather, ego: np.ndarray) -> np.ndarray:

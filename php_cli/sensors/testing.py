@@ -1,7 +1,7 @@
 """Small synthetic scenes for the renderer's tests, benchmark and sample images.
 
 They build :class:`SceneState` objects directly (no town, no simulation): a straight
-two-way road, and a signalised crossroads with about forty lanes, traffic, pedestrians
+two-way road, and a signalised crossroads with 48 lanes, traffic, pedestrians
 and lights. Right-hand traffic and the builder's line-type conventions (a shared
 boundary is marked by one of its lanes only).
 """

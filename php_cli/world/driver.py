@@ -99,7 +99,8 @@ class LanePath:
     def update(self, town: Town, position: np.ndarray) -> None:
         """Project the position on the current lane and step onto the next lanes as they end."""
         rec = town.lane(self.lanes[0])
-        s = rec.lane.local_coordinates(position)[0]
+        near = getattr(rec.lane, "local_coordinates_near", None)
+        s = near(position, self.s)[0] if near is not None else rec.lane.local_coordinates(position)[0]
         while s > rec.length and len(self.lanes) > 1:
             s -= rec.length
             self.lanes.pop(0)

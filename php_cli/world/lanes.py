@@ -83,6 +83,20 @@ class PolylineLane(AbstractLane):
             return (along if end == 0 else self.length + along), float(across)
         return s0, float(lat[0])
 
+    def local_coordinates_near(self, position: np.ndarray, s_hint: float, back: float = 5.0,
+                               ahead: float = 30.0) -> tuple[float, float]:
+        """``local_coordinates`` searching only the part of the lane near ``s_hint`` [m].
+
+        A vehicle moves a metre or two per step, so its new ``s`` lies close to the old
+        one; this keeps the cost of tracking a vehicle independent of the lane's length.
+        """
+        i0 = max(int(np.searchsorted(self._cum, s_hint - back)) - 1, 0)
+        i1 = min(int(np.searchsorted(self._cum, s_hint + ahead)) + 1, len(self._cum) - 1)
+        if i0 == 0 or i1 == len(self._cum) - 1:
+            return self.local_coordinates(position)
+        s, lat = geo.project(self.centre[i0 : i1 + 1], np.asarray(position, dtype=float)[None, :2])
+        return float(self._cum[i0] + s[0]), float(lat[0])
+
     def to_config(self) -> dict:
         return {"centre": self.centre.tolist(), "width": self.width, "speed_limit": self.speed_limit}
 

@@ -61,8 +61,8 @@ def test_writes_a_valid_raw_dataset(d1):
     assert info.exit_code == 0, info.output
     report = json.loads(info.stdout)
     assert (report["episodes"], report["frames"], report["kind"]) == (2, 6, "raw")
-    # Every shard reads with plain pyarrow (the sidecar JSON files beside them are skipped).
-    table = pads.dataset(out / "data", format="parquet", exclude_invalid_files=True).to_table()
+    # Every shard reads with plain pyarrow: sidecars and temp files are "_"/"."-prefixed, which it skips.
+    table = pads.dataset(str(out / "data")).to_table()
     assert table.num_rows == 6 and table.schema.names == RAW_FRAME_SCHEMA.names
 
     ds = Dataset(out)
@@ -123,7 +123,7 @@ def test_killed_run_resumes_to_the_same_content(tmp_path):
     cmd = [sys.executable, "-m", "php_cli", "gen-data", *args, "-o", str(out), "--max-shard-mb", "0.000001"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 60
-    while not list((out / "data").glob("shard-*.episodes.json")):
+    while not list((out / "data").glob("_shard-*.episodes.json")):
         assert proc.poll() is None, proc.stderr.read().decode()
         assert time.monotonic() < deadline
         time.sleep(0.005)
@@ -133,7 +133,7 @@ def test_killed_run_resumes_to_the_same_content(tmp_path):
     names = [p.name for p in (out / "data").iterdir()]
     for name in names:
         if m := SHARD_NAME_RE.match(name):  # a finished-looking shard is a whole one, with its sidecar
-            side = json.loads((out / "data" / f"shard-{m.group(1)}.episodes.json").read_text())
+            side = json.loads((out / "data" / f"_shard-{m.group(1)}.episodes.json").read_text())
             assert pq.read_metadata(out / "data" / name).num_rows == side["rows"]
         else:
             assert SIDECAR_NAME_RE.match(name) or TEMP_NAME_RE.match(name), name

@@ -111,6 +111,17 @@ def test_any_flipped_byte_is_caught_by_the_checksum(raw):
     assert e.value.path == path
 
 
+@pytest.mark.parametrize("back", [9, 12, 20, 40, 80, 150, 300, 600])
+def test_flipped_footer_bytes_always_give_a_dataset_error(raw, back):
+    """Any corruption of the footer is a DatasetError naming the shard, never another exception
+    (a flipped byte in the footer's strings once escaped as UnicodeDecodeError)."""
+    path = shard_path(raw, 0)
+    _flip(path, path.stat().st_size - back, count=1)
+    with pytest.raises(DatasetError) as e:
+        validate(raw)
+    assert e.value.path == path
+
+
 def test_missing_shard_is_named(raw):
     shard_path(raw, 1).unlink()
     with pytest.raises(DatasetError, match="shard is missing") as e:
