@@ -16,7 +16,7 @@ the static content and the grid cell the ego is in.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import cv2
@@ -26,7 +26,7 @@ from highway_env.road.lane import LineType
 from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.weather import Weather
 from php_cli.world.geometry import box_corners
-from php_cli.world.scene import SceneState
+from php_cli.world.scene import LaneSet, SceneState
 
 SHIFT = 4  # fractional bits of the fixed-point coordinates handed to OpenCV's drawing
 ONE = 1 << SHIFT
@@ -122,7 +122,7 @@ class _LaneShape:
 # types, end points and centre-point sum, so another town's lane or a changed lane never
 # matches a stale entry.
 _LANE_SHAPES: dict[tuple, dict[tuple, _LaneShape]] = {}
-_LANE_CACHE_SIZE = 20000
+_LANE_CACHE_SIZE = 8000  # lanes (a few kB each); more than a town has near its routes
 
 # Gathers use np.take / np.compress: on this stack they are several times faster than
 # fancy or boolean indexing of 2-D arrays.
@@ -197,22 +197,31 @@ def _lane_keys(lanes, offsets: np.ndarray) -> list[tuple]:
     return list(zip(*(c.tolist() for c in cols), strict=True))
 
 
-def lane_shapes(lanes, config: RenderConfig) -> list[_LaneShape]:
-    """Every lane's ground shapes (lanes of fewer than two points have none), from the cache when seen before."""
+def lane_shapes(lanes: LaneSet, config: RenderConfig) -> list[_LaneShape]:
+    """The ground shapes of every lane of two points or more, from the cache when seen before."""
     if not len(lanes.centre):
         return []
     offsets = lanes.offsets.astype(np.int64)
-    cache = _LANE_SHAPES.setdefault((config.sidewalk_width, config.dash_length, config.dash_gap), {})
     valid = np.diff(offsets) > 1
+    if not valid.all():  # drop lanes of fewer than two points: nothing to draw, and they break reduceat
+        pts = np.repeat(valid, np.diff(offsets))
+        lanes = replace(lanes, **{f: np.compress(pts, getattr(lanes, f), axis=0) for f in ("centre", "left", "right")},
+                        **{f: getattr(lanes, f)[valid] for f in ("ids", "width", "junction", "speed_limit",
+                                                                  "line_right", "line_left")},
+                        offsets=np.concatenate([[0], np.cumsum(np.diff(offsets)[valid])]).astype(np.int32))  # fmt: skip
+        if not len(lanes.centre):
+            return []
+        return lane_shapes(lanes, config)
+    cache = _LANE_SHAPES.setdefault((config.sidewalk_width, config.dash_length, config.dash_gap), {})
     keys = _lane_keys(lanes, offsets)
-    missing = np.array([v and k not in cache for k, v in zip(keys, valid.tolist(), strict=True)], bool)
+    missing = np.array([k not in cache for k in keys], bool)
     if missing.any():
         if len(cache) > _LANE_CACHE_SIZE:
             cache.clear()
         for i, shape in zip(np.flatnonzero(missing).tolist(), _build_lane_shapes(lanes, offsets, missing, config),
                             strict=True):  # fmt: skip
             cache[keys[i]] = shape
-    return [cache[k] for k, v in zip(keys, valid.tolist(), strict=True) if v]
+    return [cache[k] for k in keys]
 
 
 def _build_lane_shapes(lanes, offsets: np.ndarray, keep: np.ndarray, config: RenderConfig) -> list[_LaneShape]:
@@ -275,7 +284,7 @@ def _puddles(left: np.ndarray, right: np.ndarray, lane_id: int) -> np.ndarray:
     count = int(cum[-1] / PUDDLE_SPACING)
     if count < 1:
         return np.zeros((0, PUDDLE_VERTICES, 2))
-    rng = np.random.default_rng([lane_id, len(left), 90210])
+    rng = np.random.default_rng([lane_id & 0xFFFFFFFF, len(left), 90210])
     s = np.sort(rng.uniform(1.0, cum[-1] - 1.0, count))
     at = np.stack([np.interp(s, cum, centre[:, 0]), np.interp(s, cum, centre[:, 1])], axis=-1)
     j = np.clip(np.searchsorted(cum, s) - 1, 0, len(d) - 1)

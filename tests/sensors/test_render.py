@@ -229,3 +229,38 @@ def test_empty_scene_renders():
 def test_crossroads_renders_in_budget_shape(weather):
     views = render(crossroads_scene(1), get_weather(weather))
     assert all(v.std() > 5 for v in views.values())
+
+
+def test_degenerate_lanes_are_skipped():
+    from php_cli.world.scene import LaneSet
+
+    good = straight_road_scene(forward=1, backward=0)
+    lanes = good.lanes
+    one = lanes.centre[:1]
+    # A lane of one point first, the good lane, then an empty lane last.
+    bad = LaneSet(
+        ids=np.array([7, 0, 8], np.int32),
+        offsets=np.array([0, 1, 1 + len(lanes.centre), 1 + len(lanes.centre)], np.int32),
+        centre=np.concatenate([one, lanes.centre]),
+        left=np.concatenate([one, lanes.left]),
+        right=np.concatenate([one, lanes.right]),
+        width=np.full(3, 3.5, np.float32),
+        junction=np.zeros(3, bool),
+        speed_limit=np.full(3, 13.9, np.float32),
+        line_right=np.full(3, LineType.CONTINUOUS_LINE, np.int8),
+        line_left=np.full(3, LineType.CONTINUOUS_LINE, np.int8),
+    )
+    views = render(replace(good, lanes=bad))
+    np.testing.assert_array_equal(views["front"], render(good)["front"])
+
+
+def test_caches_do_not_change_the_images():
+    from php_cli.sensors import boxes, ground
+
+    scenes = [crossroads_scene(2, ego_distance=d) for d in (40.0, 33.0, 40.0)]
+    warm = [render(s, get_weather("WetSunset"))["front"] for s in scenes]
+    for cache in (ground._LANE_SHAPES, ground._ASSEMBLED, ground._PAINT, ground._FAR, boxes._LIGHT_GEOMETRY):
+        cache.clear()
+    cold = render(scenes[2], get_weather("WetSunset"))["front"]
+    np.testing.assert_array_equal(warm[0], warm[2])
+    np.testing.assert_array_equal(warm[0], cold)
