@@ -49,6 +49,8 @@ class ConflictMap:
                     ra, rb = recs[ids[a]], recs[ids[b]]
                     if set(ra.predecessors) & set(rb.predecessors) or set(ra.successors) & set(rb.successors):
                         continue  # diverging or merging: handled below / by following
+                    if ids[b] in ra.successors or ids[a] in rb.successors:
+                        continue  # one leads into the other: they touch at the joint, nothing crosses
                     if j.kind == "signalised" and self._group(ra) != self._group(rb):
                         continue  # never green together: the phase plan separates them
                     if not lines[a].intersects(lines[b]):

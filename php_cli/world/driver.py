@@ -39,8 +39,8 @@ class DriverParams:
     min_gap: float = 3.0  # jam distance, bumper to bumper [m]
     headway: float = 1.4  # time headway [s]
     speed_factor: float = 0.95  # desired speed / speed limit
-    lookahead_min: float = 6.0  # pure pursuit look-ahead at standstill [m]
-    lookahead_gain: float = 0.7  # look-ahead growth with speed [s]
+    lookahead_min: float = 4.5  # pure pursuit look-ahead at standstill [m]
+    lookahead_gain: float = 0.55  # look-ahead growth with speed [s]
     yield_gap: float = 2.5  # time margin kept from a vehicle with right of way [s]
     wheelbase: float = 2.8  # [m]
 
@@ -139,6 +139,7 @@ class Occupancy:
     wall: dict[int, str]
     walker_xy: np.ndarray  # (W, 2) [m]
     vehicles: list  # every vehicle, for lane-change gap checks
+    _held: dict[int, bool] | None = None
 
     def siblings(self, lane: int) -> list[int]:
         """Lanes branching from the same predecessors as ``lane`` (they overlap at their start)."""
@@ -155,6 +156,12 @@ def idm(v: float, v0: float, gap: float, dv: float, p: DriverParams) -> float:
         return p.accel * free
     s_star = p.min_gap + max(0.0, v * p.headway + v * dv / (2.0 * math.sqrt(p.accel * p.decel)))
     return p.accel * (free - (s_star / max(gap, 0.1)) ** 2)
+
+
+def _requests(obj, lane: int) -> bool:
+    """Whether ``obj`` is signalling a lane change into ``lane``."""
+    request = getattr(getattr(obj, "expert", None), "merge_request", None)
+    return request is not None and request[0] == lane
 
 
 def arrival_time(distance: float, v: float, accel: float) -> float:
@@ -226,6 +233,8 @@ class Driver:
                     gap = off + s_j - hl_j - me.LENGTH / 2
                     if off + s_j <= 0.0 or gap >= best_gap:
                         continue
+                    if gap < 2.0 and _requests(obj, lane):
+                        continue  # a car asking to merge right beside us: let it sort itself out
                     best_gap, best_dv = gap, v - v_j
             # Past a merge point, cars on the merging lane are in this lane too.
             for c in self.conflicts.by_lane.get(lid, ()):
@@ -266,22 +275,25 @@ class Driver:
         return float(np.min(s_c[hit]) - 2.0 - me.LENGTH / 2 - 1.0)
 
     def yield_gap(self, me, path: LanePath, claims: dict[int, list[tuple[object, float, float]]],
-                  ahead: list[tuple[int, float]] | None = None) -> float:
-        """Distance [m] from the driver to where it must wait for a conflicting vehicle, or inf.
+                  ahead: list[tuple[int, float]] | None = None,
+                  occ: Occupancy | None = None) -> tuple[float, float]:
+        """Where the driver must wait for conflicting vehicles: (yield stop, block stop), metres
+        from the driver's centre to the stop point, inf where nothing applies.
 
         ``claims[lane]`` lists (vehicle, metres from it to the lane's start, its speed) for
         every vehicle whose path runs through ``lane``. Two rules:
 
-        - whatever the priorities, never drive into a conflict point another vehicle's body
-          is on: wait before it;
-        - without right of way, wait at the entry of the conflicting lane (or before the
-          conflict point if already on it) while a vehicle could reach the conflict point
+        - **block**, whatever the priorities: never drive into a conflict point that a vehicle
+          already on the other lane will not have cleared by the time this one gets there;
+        - **yield**, without right of way: wait at the entry of the conflicting lane (or before
+          the conflict point if already on it) while a vehicle could reach the conflict point
           before this one has cleared it, plus ``yield_gap`` s.
         """
         p = self.p
         v = max(me.speed, 0.0)
-        best = np.inf
+        yield_at = block_at = math.inf
         by_lane = self.conflicts.by_lane
+        held = self._held(occ) if occ is not None else None
         for k, (lid, off) in enumerate(ahead if ahead is not None else path.ahead(self.town, 45.0)):
             if off > 45.0:
                 break
@@ -290,24 +302,43 @@ class Driver:
                 if d_me < 0.0 or d_me > 60.0:
                     continue  # passed it (clearing it now), or far away
                 must = self.conflicts.must_yield(lid, c.other)
-                t_me = arrival_time(d_me + me.LENGTH + 2.0, v, 2.0)
+                t_me = arrival_time(d_me + me.LENGTH + 2.0, v, 1.2)
                 for veh, d_lane, vj in claims.get(c.other, ()):
                     if veh is me:
                         continue
                     d_j = d_lane + c.other_s  # metres from j to the conflict point
-                    if d_j < -(veh.LENGTH / 2 + 3.0):
+                    reach = veh.LENGTH / 2 + me.WIDTH / 2 + 1.0  # j's body touches the point within this
+                    if d_j < -reach:
                         continue  # j has cleared it
-                    if d_j < veh.LENGTH / 2 + 1.0:
-                        best = min(best, d_me - me.LENGTH / 2 - 3.0)  # j's body is on the conflict point
+                    if d_lane <= 0.0 or d_j < reach:
+                        # j is already on its conflicting lane: does it clear before we arrive?
+                        # If both of us are on our lanes, the one nearer the point goes first.
+                        if k == 0 and (d_me < d_j or (d_me == d_j and not must)):
+                            continue
+                        t_clear = arrival_time(d_j + reach, vj, 1.0)
+                        if d_me / max(v, 0.5) < t_clear + 1.0:
+                            block_at = min(block_at, d_me - me.LENGTH / 2 - veh.WIDTH / 2 - 2.0)
                         continue
                     if not must:
                         continue
                     if vj < 0.3 and d_j > 8.0:
                         continue  # j is standing well back
+                    if held and held.get(c.other):
+                        continue  # j must first stop at a red light
                     t_j = max(arrival_time(d_j, vj, 1.5), 0.0)
                     if t_j < t_me + p.yield_gap:
-                        best = min(best, off - 1.0 if k > 0 else d_me - me.LENGTH / 2 - 4.0)
-        return best
+                        yield_at = min(yield_at, off - 1.0 if k > 0 else d_me - me.LENGTH / 2 - 4.0)
+        return yield_at, block_at
+
+    def _held(self, occ: Occupancy) -> dict[int, bool]:
+        """Lanes entered only through a red stop line right now (memoised per step)."""
+        if occ._held is None:
+            occ._held = {}
+            for lane, state in occ.wall.items():
+                if state == "red":
+                    for succ in self.town.lane(lane).successors:
+                        occ._held[succ] = True
+        return occ._held
 
     def controls(self, me, path: LanePath, occ: Occupancy, claims, extra_stop: float = np.inf) -> tuple[float, float]:
         """(steering [rad], acceleration [m/s^2]) for this step."""
@@ -319,14 +350,17 @@ class Driver:
         v0 = self.desired_speed(ahead)
         gap, dv = self.leader_gap(me, path, occ, horizon, ahead)
         acc = idm(v, v0, gap, dv, p)
-        stop = min(self.yield_gap(me, path, claims, ahead), extra_stop)
-        if np.isfinite(stop):
-            gap_stop = stop - me.LENGTH / 2
-            # Too late to stop comfortably before the entry: commit rather than brake into the junction.
-            if gap_stop > v * v / (2 * 5.0) - 0.5 or v < 1.0:
+        yield_at, block_at = self.yield_gap(me, path, claims, ahead, occ)
+        if yield_at < math.inf:
+            gap_stop = yield_at - me.LENGTH / 2
+            # Past the point or too late to stop comfortably: commit rather than stop in the junction.
+            if gap_stop >= 0.0 and (gap_stop > v * v / (2 * 5.0) - 0.5 or v < 1.0):
                 acc = min(acc, idm(v, v0, max(gap_stop, 0.1), v, p))
+        block_at = min(block_at, extra_stop)
+        if block_at < math.inf:
+            acc = min(acc, idm(v, v0, max(block_at - me.LENGTH / 2, 0.1), v, p))
         last, off = ahead[-1]
         remaining = off + self.town.network.lengths[last] if len(ahead) == len(path.lanes) else math.inf
-        if remaining < 40.0:
+        if remaining < max(40.0, v * v / 4.0 + 20.0):
             acc = min(acc, idm(v, v0, max(remaining - me.LENGTH / 2, 0.1), v, p))
         return steer, min(max(acc, ACC_MIN), ACC_MAX)

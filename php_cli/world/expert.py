@@ -21,6 +21,7 @@ from php_cli.world.routes import Route
 from php_cli.world.town import Town
 
 SAFE_DECEL = 2.0  # MOBIL safety: the new follower's braking stays under this [m/s^2]
+MERGE_REQUEST_DISTANCE = 200.0  # a due lane change is signalled to the target lane this far before the lane ends [m]
 
 
 class EgoVehicle(Vehicle):
@@ -55,6 +56,7 @@ class Expert:
         self.i = 0  # index in route.lanes of the lane the ego follows
         self.path = LanePath(self._segment(0), route.start_s)
         self.changing_from: int | None = None  # lane being left during a lane change
+        self.merge_request: tuple[int, float] | None = None  # (target lane, s there) while a change is due
 
     def _segment(self, i: int) -> list[int]:
         """Route lanes from ``i`` up to the lane where the next lane change happens."""
@@ -114,13 +116,14 @@ class Expert:
                     continue
                 ds = off + s_j - s_me
                 half = hl_j + ego.LENGTH / 2
+                # Room grows with speed; in a standing queue a couple of metres is enough.
                 if ds >= 0:  # the new leader
                     gap = ds - half
-                    if gap < 4.0 or idm(v, v + 5.0, gap, v - v_j, self.driver.p) < -SAFE_DECEL:
+                    if gap < 2.0 + 0.5 * v or idm(v, v + 5.0, gap, v - v_j, self.driver.p) < -SAFE_DECEL:
                         return False
                 else:  # the new follower
                     gap = -ds - half
-                    if gap < 4.0 or idm(v_j, v_j + 5.0, gap, v_j - v, DriverParams()) < -SAFE_DECEL:
+                    if gap < 2.0 + 0.5 * v_j or idm(v_j, v_j + 5.0, gap, v_j - v, DriverParams()) < -SAFE_DECEL:
                         return False
         return True
 
@@ -135,6 +138,12 @@ class Expert:
             self.changing_from = self.path.lanes[0]
             self.i += 1
             self.path = LanePath(self._segment(self.i), float(self.town.lane(target).lane.local_coordinates(ego.position)[0]))
+        target = self.pending_change()
+        self.merge_request = None
+        if target is not None and self.path.remaining(self.town) < MERGE_REQUEST_DISTANCE:
+            # Signal the change: followers on the target lane open a gap (see traffic.build_occupancy).
+            s_t = float(self.town.lane(target).lane.local_coordinates(ego.position)[0])
+            self.merge_request = (target, s_t)
         end_stop = np.inf
         if self.i + len(self.path.lanes) >= len(self.route.lanes):
             # The destination: stop where the route ends on its last lane.

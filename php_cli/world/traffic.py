@@ -224,6 +224,11 @@ def build_occupancy(town: Town, vehicles: list, walkers: list, walls: list, ligh
         if len(path.lanes) > 1 and path.s > town.lane(path.lanes[0]).length - v.LENGTH:
             nxt = path.s - town.lane(path.lanes[0]).length
             on_lane.setdefault(path.lanes[1], []).append((nxt, v.LENGTH / 2, max(v.speed, 0.0), v))
+        # A driver signalling a lane change is a leader for the target lane's followers,
+        # which then open the gap it needs (courtesy; see Driver.leader_gap).
+        request = getattr(getattr(v, "expert", None), "merge_request", None)
+        if request is not None:
+            on_lane.setdefault(request[0], []).append((request[1], v.LENGTH / 2, max(v.speed, 0.0), v))
         # Mid lane change, the body still covers the lane it leaves.
         leaving = getattr(getattr(v, "expert", None), "changing_from", None)
         if leaving is not None:
