@@ -20,28 +20,30 @@ PED_WALK = 10.0  # pedestrian phase: walk signal [s]
 PED_CLEAR = 6.0  # pedestrian phase: clearance after the walk signal, vehicles still red [s]
 
 
-class StopLine(Obstacle):
+class _AcrossStopLine:
+    """A thin object lying across a head's stop line, never collided with."""
+
+    LENGTH = 0.2
+
+    def _lay(self, road, head: SignalHead) -> None:
+        super().__init__(road, head.position, head.heading, 0.0)
+        self.WIDTH = head.width
+        self.collidable = False
+        self.head = head
+
+
+class StopLine(_AcrossStopLine, Obstacle):
     """The invisible wall on a red stop line: seen by the traffic, never collided with."""
 
-    LENGTH = 0.2
-
     def __init__(self, road, head: SignalHead) -> None:
-        super().__init__(road, head.position, head.heading, 0.0)
-        self.WIDTH = head.width
-        self.collidable = False
-        self.head = head
+        self._lay(road, head)
 
 
-class StopLineMark(Landmark):
+class StopLineMark(_AcrossStopLine, Landmark):
     """A thin landmark across a stop line, to detect who crosses it."""
 
-    LENGTH = 0.2
-
     def __init__(self, road, head: SignalHead) -> None:
-        super().__init__(road, head.position, head.heading, 0.0)
-        self.WIDTH = head.width
-        self.collidable = False
-        self.head = head
+        self._lay(road, head)
 
 
 def has_ped_phase(town: Town, junction: int) -> bool:

@@ -29,7 +29,8 @@ class TrafficConfig:
     despawn: float = 100.0  # cars beyond this are removed [m]
     max_cars: int = 40
     clear_after: float = 1.0  # crashed cars disappear after this [s]
-    lod_distance: float = 45.0  # cars farther than this from the ego decide every other step [m]
+    lod_distance: float = 45.0  # cars farther than this from the ego re-decide only every ``lod_period`` steps [m]
+    lod_period: int = 3
 
 
 class Car(Vehicle):
@@ -155,9 +156,10 @@ class Traffic:
     def act(self, occ: Occupancy, claims, t: float, ego_xy: np.ndarray, step: int) -> None:
         """Each car's controls for this step.
 
-        Cars farther than ``lod_distance`` from the ego re-decide every other step
-        (alternating halves of the fleet) and hold their last action in between: a 0.1 s
-        decision delay where nothing is seen, at half the cost.
+        Cars farther than ``lod_distance`` from the ego re-decide every ``lod_period`` steps
+        (staggered over the fleet) and hold their last action in between: a decision delay
+        of a few tenths of a second, like a driver's reaction time, where the labels do not
+        look (the BEV range ends 40 m ahead), at a fraction of the cost.
         """
         for c in self.cars:
             _extend(c.path, self.town, self.rng)
@@ -165,7 +167,7 @@ class Traffic:
                 c.action = {"steering": 0.0, "acceleration": -6.0}
                 continue
             far = np.hypot(*(c.position - ego_xy)) > self.cfg.lod_distance
-            if far and (step + c.serial) % 2:
+            if far and (step + c.serial) % self.cfg.lod_period:
                 continue
             steer, acc = self.driver_for(c.params).controls(c, c.path, occ, claims)
             c.action = {"steering": steer, "acceleration": acc}
