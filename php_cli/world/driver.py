@@ -302,6 +302,8 @@ class Driver:
                 if d_me < 0.0 or d_me > 60.0:
                     continue  # passed it (clearing it now), or far away
                 must = self.conflicts.must_yield(lid, c.other)
+                # Once moving on the conflicting lane after accepting a gap, a yielding driver commits.
+                committed = k == 0 and v > 1.0
                 t_me = arrival_time(d_me + me.LENGTH + 2.0, v, 1.2)
                 for veh, d_lane, vj in claims.get(c.other, ()):
                     if veh is me:
@@ -310,16 +312,21 @@ class Driver:
                     reach = veh.LENGTH / 2 + me.WIDTH / 2 + 1.0  # j's body touches the point within this
                     if d_j < -reach:
                         continue  # j has cleared it
-                    if d_lane <= 0.0 or d_j < reach:
-                        # j is already on its conflicting lane: does it clear before we arrive?
-                        # If both of us are on our lanes, the one nearer the point goes first.
-                        if k == 0 and (d_me < d_j or (d_me == d_j and not must)):
+                    if d_j < reach:
+                        # j's body is at the point. If we are both there, the one further through goes on.
+                        if k == 0 and d_me < me.LENGTH / 2 + veh.WIDTH / 2 + 1.0 and d_me < d_j:
                             continue
-                        t_clear = arrival_time(d_j + reach, vj, 1.0)
-                        if d_me / max(v, 0.5) < t_clear + 1.0:
-                            block_at = min(block_at, d_me - me.LENGTH / 2 - veh.WIDTH / 2 - 2.0)
+                        block_at = min(block_at, d_me - me.LENGTH / 2 - veh.WIDTH / 2 - 1.5)
                         continue
-                    if not must:
+                    if d_lane <= 0.0 and not must and vj > 0.5:
+                        # j is on its lane heading for the point and should give way: can it still stop?
+                        if d_j - reach > vj * vj / (2 * 5.0):
+                            continue
+                        t_j = arrival_time(d_j - reach, vj, 1.5)
+                        if t_j < arrival_time(d_me + me.LENGTH / 2 + reach, v, 1.2) + 1.0:
+                            block_at = min(block_at, d_me - me.LENGTH / 2 - veh.WIDTH / 2 - 1.5)
+                        continue
+                    if not must or committed:
                         continue
                     if vj < 0.3 and d_j > 8.0:
                         continue  # j is standing well back
@@ -327,7 +334,10 @@ class Driver:
                         continue  # j must first stop at a red light
                     t_j = max(arrival_time(d_j, vj, 1.5), 0.0)
                     if t_j < t_me + p.yield_gap:
-                        yield_at = min(yield_at, off - 1.0 if k > 0 else d_me - me.LENGTH / 2 - 4.0)
+                        if k > 0:
+                            yield_at = min(yield_at, off - 1.0)
+                        else:  # stopped on the lane already: hold short of the other lane
+                            block_at = min(block_at, d_me - me.LENGTH / 2 - veh.WIDTH / 2 - 1.5)
         return yield_at, block_at
 
     def _held(self, occ: Occupancy) -> dict[int, bool]:
