@@ -129,11 +129,14 @@ def merge_point(a, b) -> tuple[float, float]:
     return out[0], out[1]
 
 
-_CACHE: dict[int, ConflictMap] = {}
-
-
 def conflicts_of(town: Town) -> ConflictMap:
-    key = id(town)
-    if key not in _CACHE:
-        _CACHE[key] = ConflictMap(town)
-    return _CACHE[key]
+    """The town's conflict map, built once and kept on the town.
+
+    (Not in a dict keyed by ``id(town)``: ids are reused once a town is garbage collected,
+    and a new town would silently get an old town's conflicts.)
+    """
+    cmap = getattr(town, "_conflicts", None)
+    if cmap is None:
+        cmap = ConflictMap(town)
+        town._conflicts = cmap
+    return cmap

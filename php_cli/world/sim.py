@@ -70,7 +70,6 @@ class Episode:
             first.lane.heading_at(self.route.start_s),
             speed=0.0,
         )
-        self._drivers: dict[int, Driver] = {}
         self.conflicts = conflicts_of(town)
         self.expert = Expert(town, self.route, self.driver_for(DriverParams(speed_factor=0.9)))
         self.ego.path = self.expert.path
@@ -88,10 +87,8 @@ class Episode:
         self.last_action = {"steering": 0.0, "acceleration": 0.0}
 
     def driver_for(self, params: DriverParams) -> Driver:
-        key = id(params)
-        if key not in self._drivers:
-            self._drivers[key] = Driver(self.town, self.conflicts, params)
-        return self._drivers[key]
+        """A driver with ``params`` (each vehicle keeps its own)."""
+        return Driver(self.town, self.conflicts, params)
 
     @property
     def bodies(self) -> list:

@@ -139,6 +139,7 @@ class Traffic:
             if np.isfinite(room):
                 speed = min(speed, float(np.sqrt(max(0.0, 2.0 * 2.5 * (room - 6.0)))))
             car = Car(self.road, self.town, path, speed=speed, params=self.new_params())
+            car.driver = self.driver_for(car.params)
             car.serial = self._serial
             self._serial += 1
             self.cars.append(car)
@@ -169,7 +170,7 @@ class Traffic:
             far = np.hypot(*(c.position - ego_xy)) > self.cfg.lod_distance
             if far and (step + c.serial) % self.cfg.lod_period:
                 continue
-            steer, acc = self.driver_for(c.params).controls(c, c.path, occ, claims)
+            steer, acc = c.driver.controls(c, c.path, occ, claims)
             c.action = {"steering": steer, "acceleration": acc}
 
     def step(self, dt: float) -> None:

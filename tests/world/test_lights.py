@@ -98,3 +98,21 @@ def test_traffic_never_runs_red(walk_grid):
                     crossings += 1
                 prev[key] = side
     assert crossings == 0
+
+
+def test_conflict_maps_belong_to_their_town():
+    """A town built after another was garbage collected gets its own conflicts (ids are reused)."""
+    import gc
+
+    from php_cli.world.conflicts import conflicts_of
+    from php_cli.world.grid import grid_town
+
+    for _ in range(3):
+        a = grid_town("a", nx=2, ny=1, lanes=1, crosswalks=False)
+        assert conflicts_of(a).town is a
+        del a
+        gc.collect()
+        b = grid_town("b", nx=2, ny=2, lanes=2, crosswalks=False)
+        assert conflicts_of(b).town is b
+        del b
+        gc.collect()
