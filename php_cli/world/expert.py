@@ -24,6 +24,10 @@ SAFE_DECEL = 2.0  # MOBIL safety: the new follower's braking stays under this [m
 MERGE_REQUEST_DISTANCE = 200.0  # a due lane change is signalled to the target lane this far before the lane ends [m]
 
 
+def path_record(network, path: LanePath):
+    return network.records[path.lanes[0]]
+
+
 class EgoVehicle(Vehicle):
     """The ego: kinematic bicycle with the project's actuator limits."""
 
@@ -37,6 +41,16 @@ class EgoVehicle(Vehicle):
         acc = float(np.clip(self.action["acceleration"], ACC_MIN, ACC_MAX))
         # Braking can bring the car to a stop within the step, never into reverse.
         self.action["acceleration"] = max(acc, -self.speed / self._dt)
+
+    def on_state_update(self) -> None:
+        # The expert tracks the ego's lane along its route; highway-env's closest-lane scan
+        # (a spatial-index look-up here) is only needed before an expert is attached.
+        path = getattr(self, "path", None)
+        if path is None:
+            super().on_state_update()
+            return
+        rec = path_record(self.road.network, path)
+        self.lane_index, self.lane = rec.index, rec.lane
 
     def step(self, dt: float) -> None:
         self._dt = dt

@@ -14,6 +14,7 @@ only. Here:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,7 +23,7 @@ from php_cli.world import geometry as geo
 from php_cli.world.routes import Route
 from php_cli.world.scene import SIGNAL_RED
 from php_cli.world.town import Town
-from php_cli.world.traffic import polygons_overlap
+from php_cli.world.traffic import footprint, polygons_overlap
 
 REPEAT_WINDOW = 5.0  # [s]
 DEVIATION = 30.0  # [m]
@@ -85,14 +86,13 @@ class InfractionMonitor:
     def check_collisions(self, ego, others: list, t: float) -> list[str]:
         """Kinds the ego hit this step (each actor once per ``REPEAT_WINDOW``)."""
         hits = []
-        mine = geo.box_corners(ego.position, ego.heading, ego.LENGTH, ego.WIDTH)[0]
+        mine = footprint(ego)
         for o in others:
-            if np.linalg.norm(o.position - ego.position) > (ego.LENGTH + o.LENGTH) / 2 + 2.5:
+            if math.hypot(o.position[0] - ego.position[0], o.position[1] - ego.position[1]) > (ego.LENGTH + o.LENGTH) / 2 + 2.5:
                 continue
             if not getattr(o, "collidable", True):
                 continue
-            theirs = geo.box_corners(o.position, o.heading, o.LENGTH, o.WIDTH)[0]
-            if not polygons_overlap(mine, theirs):
+            if not polygons_overlap(mine, footprint(o)):
                 continue
             key = id(o)
             if key in self._last_hit and t - self._last_hit[key] < REPEAT_WINDOW:
@@ -128,7 +128,7 @@ class InfractionMonitor:
 
     def check_lane(self, ego) -> str:
         """``"ok"``, ``"off_lane"`` or ``"wrong_way"`` for the ego's centre; accumulates metres."""
-        step = float(np.linalg.norm(ego.position - self._prev_xy))
+        step = math.hypot(ego.position[0] - self._prev_xy[0], ego.position[1] - self._prev_xy[1])
         self._prev_xy = ego.position.copy()
         self.inf.driven_m += step
         ids, _s, h = self.town.network.lanes_under(ego.position, margin=0.3)

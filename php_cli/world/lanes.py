@@ -90,12 +90,14 @@ class PolylineLane(AbstractLane):
         A vehicle moves a metre or two per step, so its new ``s`` lies close to the old
         one; this keeps the cost of tracking a vehicle independent of the lane's length.
         """
+        last = len(self._cum) - 1
         i0 = max(int(np.searchsorted(self._cum, s_hint - back)) - 1, 0)
-        i1 = min(int(np.searchsorted(self._cum, s_hint + ahead)) + 1, len(self._cum) - 1)
-        if i0 == 0 or i1 == len(self._cum) - 1:
-            return self.local_coordinates(position)
+        i1 = min(int(np.searchsorted(self._cum, s_hint + ahead)) + 1, last)
         s, lat = geo.project(self.centre[i0 : i1 + 1], np.asarray(position, dtype=float)[None, :2])
-        return float(self._cum[i0] + s[0]), float(lat[0])
+        s0 = float(self._cum[i0] + s[0])
+        if (i0 == 0 and s0 <= 1e-9) or (i1 == last and s0 >= self.length - 1e-9):
+            return self.local_coordinates(position)  # past an end: extrapolate straight
+        return s0, float(lat[0])
 
     def to_config(self) -> dict:
         return {"centre": self.centre.tolist(), "width": self.width, "speed_limit": self.speed_limit}

@@ -10,6 +10,7 @@ counted and cleared after a second.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,10 +58,21 @@ class Car(Vehicle):
         rec = self.town.lane(self.path.lanes[0])
         self.lane_index, self.lane = rec.index, rec.lane
 
-    def clip_actions(self) -> None:
-        super().clip_actions()
-        # highway-env's Vehicle never stops a car from reversing: forbid negative speed.
-        self.action["acceleration"] = max(self.action["acceleration"], -self.speed / 0.1)
+    def step(self, dt: float) -> None:
+        """highway-env's ``Vehicle.step`` bicycle model (same equations), in scalar math.
+
+        No impacts (crashes are detected and cleared by :class:`Traffic`), and the speed
+        never goes below zero (highway-env's ``Vehicle`` would reverse).
+        """
+        delta = float(self.action["steering"])
+        acc = max(float(self.action["acceleration"]), -self.speed / dt)
+        beta = math.atan(0.5 * math.tan(delta))
+        h = self.heading + beta
+        self.position[0] += self.speed * math.cos(h) * dt
+        self.position[1] += self.speed * math.sin(h) * dt
+        self.heading += self.speed * math.sin(beta) / (self.LENGTH / 2) * dt
+        self.speed = max(self.speed + acc * dt, 0.0)
+        self.on_state_update()
 
 
 def _extend(path: LanePath, town: Town, rng: np.random.Generator, metres: float = 150.0) -> None:
@@ -92,6 +104,23 @@ class Traffic:
         spawnable = np.array([not r.junction and r.length > 12.0 for r in town.lanes])
         ok = spawnable[self._pt_lane] & (self._pt_s > 3.0) & (self._pt_s < net.lane_length[self._pt_lane] - 5.0)
         self._pts, self._pt_lane, self._pt_s = self._pts[ok], self._pt_lane[ok], self._pt_s[ok]
+        # Spawn points binned in a grid, so a spawn search looks at the ego's surroundings only.
+        self._cell = 2.0 * config.radius
+        keys = np.floor(self._pts / self._cell).astype(np.int64)
+        self._bins: dict[tuple[int, int], np.ndarray] = {}
+        for key in np.unique(keys, axis=0):
+            self._bins[(int(key[0]), int(key[1]))] = np.flatnonzero(np.all(keys == key, axis=1))
+
+    def _points_near(self, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of spawn points within ``radius`` of ``centre`` and their distances [m]."""
+        ci, cj = (int(np.floor(centre[0] / self._cell)), int(np.floor(centre[1] / self._cell)))
+        parts = [self._bins[k] for k in ((ci + a, cj + b) for a in (-1, 0, 1) for b in (-1, 0, 1)) if k in self._bins]
+        if not parts:
+            return np.zeros(0, np.int64), np.zeros(0)
+        idx = np.concatenate(parts)
+        d = np.linalg.norm(self._pts[idx] - centre[None], axis=1)
+        keep = d < self.cfg.radius
+        return idx[keep], d[keep]
 
     def new_params(self) -> DriverParams:
         r = self.rng
@@ -101,29 +130,25 @@ class Traffic:
             accel=float(r.uniform(1.6, 2.4)),
         )
 
-    def _target_count(self, centre: np.ndarray) -> int:
-        near = np.sum(np.linalg.norm(self._pts - centre[None], axis=1) < self.cfg.radius)
-        return int(min(self.cfg.max_cars, round(near * self.density)))
-
     def populate(self, ego, ego_path_xy: np.ndarray, initial: bool) -> None:
         """Spawn cars until the radius holds its share; ``initial`` fills from close to the ego."""
         centre = ego.position
-        want = self._target_count(centre)
+        idx, d = self._points_near(centre)
+        want = int(min(self.cfg.max_cars, round(len(idx) * self.density)))
+        lo = 25.0 if initial else self.cfg.spawn_min
+        cand = idx[d > lo]
+        if len(cand) == 0:
+            return
         tries = 0
         bodies = [c.position for c in self.cars] + [ego.position]
         while len(self.cars) < want and tries < 3 * want + 10:
             tries += 1
-            d = np.linalg.norm(self._pts - centre[None], axis=1)
-            lo = 25.0 if initial else self.cfg.spawn_min
-            idx = np.flatnonzero((d > lo) & (d < self.cfg.radius))
-            if len(idx) == 0:
-                return
-            k = int(idx[self.rng.integers(len(idx))])
+            k = int(cand[self.rng.integers(len(cand))])
             pos = self._pts[k]
             if bodies and np.min(np.linalg.norm(np.array(bodies) - pos[None], axis=1)) < 16.0:
                 continue
-            if len(ego_path_xy) and np.min(np.linalg.norm(ego_path_xy - pos[None], axis=1)) < 3.0:
-                if np.linalg.norm(pos - centre) < 50.0:
+            if len(ego_path_xy) and np.linalg.norm(pos - centre) < 50.0:
+                if np.min(np.linalg.norm(ego_path_xy - pos[None], axis=1)) < 3.0:
                     continue  # never drop a car onto the ego's path right in front of it
             lane = int(self._pt_lane[k])
             rec = self.town.lane(lane)
@@ -148,7 +173,7 @@ class Traffic:
     def despawn(self, ego, t: float) -> None:
         keep = []
         for c in self.cars:
-            far = np.linalg.norm(c.position - ego.position) > self.cfg.despawn
+            far = math.hypot(c.position[0] - ego.position[0], c.position[1] - ego.position[1]) > self.cfg.despawn
             cleared = c.crashed_at is not None and t - c.crashed_at >= self.cfg.clear_after
             if not (far or cleared):
                 keep.append(c)
@@ -167,7 +192,7 @@ class Traffic:
             if c.crashed_at is not None:
                 c.action = {"steering": 0.0, "acceleration": -6.0}
                 continue
-            far = np.hypot(*(c.position - ego_xy)) > self.cfg.lod_distance
+            far = math.hypot(c.position[0] - ego_xy[0], c.position[1] - ego_xy[1]) > self.cfg.lod_distance
             if far and (step + c.serial) % self.cfg.lod_period:
                 continue
             steer, acc = c.driver.controls(c, c.path, occ, claims)
@@ -197,16 +222,28 @@ class Traffic:
                         c.crashed_at = t
 
 
+def footprint(obj) -> np.ndarray:
+    """Corners (4, 2) of a body's footprint, counter-clockwise from front-left."""
+    c, s = math.cos(obj.heading), math.sin(obj.heading)
+    hl, hw = obj.LENGTH / 2, obj.WIDTH / 2
+    x, y = float(obj.position[0]), float(obj.position[1])
+    return np.array([
+        [x + c * hl - s * hw, y + s * hl + c * hw],
+        [x - c * hl - s * hw, y - s * hl + c * hw],
+        [x - c * hl + s * hw, y - s * hl - c * hw],
+        [x + c * hl + s * hw, y + s * hl - c * hw],
+    ])
+
+
 def boxes_overlap(a, b) -> bool:
-    """Separating-axis test of two vehicles' footprints."""
-    pa = geo.box_corners(a.position, a.heading, a.LENGTH, a.WIDTH)[0]
-    pb = geo.box_corners(b.position, b.heading, b.LENGTH, b.WIDTH)[0]
-    return polygons_overlap(pa, pb)
+    """Separating-axis test of two bodies' footprints."""
+    return polygons_overlap(footprint(a), footprint(b))
 
 
 def polygons_overlap(pa: np.ndarray, pb: np.ndarray) -> bool:
+    """Separating-axis test of two convex polygons (vertices in order)."""
     for poly in (pa, pb):
-        edges = np.roll(poly, -1, axis=0) - poly
+        edges = np.concatenate([poly[1:], poly[:1]]) - poly
         normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
         a = pa @ normals.T
         b = pb @ normals.T
