@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 
 from php_cli.world import geometry as geo
 from php_cli.world.conflicts import ConflictMap
@@ -302,8 +303,6 @@ class Driver:
                 if d_me < 0.0 or d_me > 60.0:
                     continue  # passed it (clearing it now), or far away
                 must = self.conflicts.must_yield(lid, c.other)
-                # Once moving on the conflicting lane after accepting a gap, a yielding driver commits.
-                committed = k == 0 and v > 1.0
                 t_me = arrival_time(d_me + me.LENGTH + 2.0, v, 1.2)
                 for veh, d_lane, vj in claims.get(c.other, ()):
                     if veh is me:
@@ -316,6 +315,8 @@ class Driver:
                         # j's body is at the point. If we are both there, the one further through goes on.
                         if k == 0 and d_me < me.LENGTH / 2 + veh.WIDTH / 2 + 1.0 and d_me < d_j:
                             continue
+                        if vj < 0.3 and not self._in_corridor(me, path, veh, d_me + me.LENGTH):
+                            continue  # standing beside our way, not on it (breaks gridlocks)
                         block_at = min(block_at, d_me - me.LENGTH / 2 - veh.WIDTH / 2 - 1.5)
                         continue
                     if d_lane <= 0.0 and not must and vj > 0.5:
@@ -326,6 +327,9 @@ class Driver:
                         if t_j < arrival_time(d_me + me.LENGTH / 2 + reach, v, 1.2) + 1.0:
                             block_at = min(block_at, d_me - me.LENGTH / 2 - veh.WIDTH / 2 - 1.5)
                         continue
+                    # On the conflicting lane and moving, a yielding driver commits once it could no
+                    # longer stop short of the other lane (the same test the other driver makes).
+                    committed = k == 0 and v > 1.0 and d_me - (me.LENGTH / 2 + veh.WIDTH / 2 + 1.0) <= v * v / 10.0
                     if not must or committed:
                         continue
                     if vj < 0.3 and d_j > 8.0:
@@ -339,6 +343,14 @@ class Driver:
                         else:  # stopped on the lane already: hold short of the other lane
                             block_at = min(block_at, d_me - me.LENGTH / 2 - veh.WIDTH / 2 - 1.5)
         return yield_at, block_at
+
+    def _in_corridor(self, me, path: LanePath, other, length: float) -> bool:
+        """Whether ``other``'s footprint overlaps the strip our body sweeps over the next ``length`` m."""
+        from php_cli.world.traffic import footprint  # traffic imports this module
+
+        poly, _ = path.window(self.town, path.s, path.s + length)
+        strip = shapely.LineString(poly).buffer(me.WIDTH / 2 + 0.3, cap_style="flat")
+        return bool(strip.intersects(shapely.Polygon(footprint(other))))
 
     def _held(self, occ: Occupancy) -> dict[int, bool]:
         """Lanes entered only through a red stop line right now (memoised per step)."""

@@ -156,11 +156,17 @@ class Traffic:
             path = LanePath([lane], s0)
             _extend(path, self.town, self.rng)
             speed = float(self.rng.uniform(0.5, 0.8)) * rec.speed_limit
-            # Never spawn a car that could not stop for what is ahead: a stop line or another car.
+            # Never spawn a car that could not stop for what is ahead on its path: a stop line,
+            # another car or the ego.
             room = rec.length - s0 if rec.signal is not None else np.inf
-            for other in self.cars:
-                if other.path.lanes[0] == lane and other.path.s > s0:
-                    room = min(room, other.path.s - s0 - other.LENGTH)
+            offsets = dict((lid, off) for lid, off in path.ahead(self.town, 120.0))
+            for other in [*self.cars, ego]:
+                other_path = getattr(other, "path", None)
+                if other_path is None or other_path.lanes[0] not in offsets:
+                    continue
+                ahead_m = offsets[other_path.lanes[0]] + other_path.s
+                if ahead_m > 0.0:
+                    room = min(room, ahead_m - other.LENGTH)
             if np.isfinite(room):
                 speed = min(speed, float(np.sqrt(max(0.0, 2.0 * 2.5 * (room - 6.0)))))
             car = Car(self.road, self.town, path, speed=speed, params=self.new_params())
