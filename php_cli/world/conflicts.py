@@ -20,11 +20,17 @@ from php_cli.world.town import Town
 
 @dataclass(frozen=True)
 class Conflict:
+    """Two lanes whose cars can touch: on ``lane`` between ``s`` and ``s_exit`` [m], on
+    ``other`` between ``other_s`` and ``other_exit`` [m] (where the centre lines are closer
+    than ``MERGE_CLEARANCE``, i.e. two car bodies could overlap)."""
+
     lane: int
-    s: float  # conflict point on ``lane`` [m]
+    s: float  # start of the conflict zone on ``lane`` [m]
     other: int
-    other_s: float  # conflict point on ``other`` [m]
+    other_s: float  # start of the zone on ``other`` [m]
     merge: bool = False  # the lanes merge (share a successor) rather than cross
+    s_exit: float = 0.0  # end of the zone on ``lane`` [m]
+    other_exit: float = 0.0  # end of the zone on ``other`` [m]
 
 
 def _turn_angle(rec) -> float:
@@ -55,11 +61,10 @@ class ConflictMap:
                         continue  # never green together: the phase plan separates them
                     if not lines[a].intersects(lines[b]):
                         continue
-                    p = lines[a].intersection(lines[b])
-                    pt = np.asarray(shapely.get_coordinates(p))[0]
-                    sa = float(lines[a].project(shapely.Point(pt)))
-                    sb = float(lines[b].project(shapely.Point(pt)))
-                    self._add(ids[a], sa, ids[b], sb)
+                    # The zone starts where the bodies could first touch, not at the crossing of
+                    # the centre lines: at a shallow angle that is several metres earlier.
+                    (sa, ea), (sb, eb) = zone(ra, rb), zone(rb, ra)
+                    self._add(ids[a], sa, ids[b], sb, exits=(ea, eb))
         # Merges: lanes sharing a successor meet at their ends.
         preds: dict[int, list[int]] = defaultdict(list)
         for r in recs:
@@ -69,7 +74,7 @@ class ConflictMap:
             for a in range(len(ps)):
                 for b in range(a + 1, len(ps)):
                     sa, sb = merge_point(recs[ps[a]], recs[ps[b]])
-                    self._add(ps[a], sa, ps[b], sb, merge=True)
+                    self._add(ps[a], sa, ps[b], sb, merge=True, exits=(recs[ps[a]].length, recs[ps[b]].length))
 
     def _group(self, rec) -> int | None:
         """Signal group of the approach feeding a connector."""
@@ -79,9 +84,11 @@ class ConflictMap:
                 return self.town.signal_heads[head].group
         return None
 
-    def _add(self, a: int, sa: float, b: int, sb: float, merge: bool = False) -> None:
-        self.by_lane[a].append(Conflict(a, sa, b, sb, merge))
-        self.by_lane[b].append(Conflict(b, sb, a, sa, merge))
+    def _add(self, a: int, sa: float, b: int, sb: float, merge: bool = False,
+             exits: tuple[float, float] = (0.0, 0.0)) -> None:
+        ea, eb = max(exits[0], sa), max(exits[1], sb)
+        self.by_lane[a].append(Conflict(a, sa, b, sb, merge, ea, eb))
+        self.by_lane[b].append(Conflict(b, sb, a, sa, merge, eb, ea))
 
     def must_yield(self, lane: int, other: int) -> bool:
         """Right of way between two conflicting lanes: True if ``lane`` gives way."""
@@ -112,6 +119,16 @@ class ConflictMap:
 
 
 MERGE_CLEARANCE = 2.6  # lanes whose centres are closer than this overlap for a car [m]
+
+
+def zone(x, y) -> tuple[float, float]:
+    """Arc lengths on ``x`` [m] between which ``x``'s centre is within ``MERGE_CLEARANCE`` of ``y``'s."""
+    _s, lat = geo.project(y.centre, x.centre)
+    close = np.flatnonzero(np.abs(lat) < MERGE_CLEARANCE)
+    cum = geo.cumulative_length(x.centre) * x.length / max(geo.cumulative_length(x.centre)[-1], 1e-9)
+    if len(close) == 0:
+        return x.length, x.length
+    return float(cum[close[0]]), float(cum[close[-1]])
 
 
 def merge_point(a, b) -> tuple[float, float]:

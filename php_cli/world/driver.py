@@ -299,37 +299,36 @@ class Driver:
             if off > 45.0:
                 break
             for c in by_lane.get(lid, ()):
-                d_me = off + c.s  # metres to the conflict point
-                if d_me < 0.0 or d_me > 60.0:
-                    continue  # passed it (clearing it now), or far away
+                d_me = off + c.s  # metres to where the conflict zone starts
+                if off + c.s_exit < 0.0 or d_me > 60.0:
+                    continue  # through the zone already, or far away
+                if d_me < 0.0:
+                    continue  # inside the zone: clear it
                 must = self.conflicts.must_yield(lid, c.other)
-                t_me = arrival_time(d_me + me.LENGTH + 2.0, v, 1.2)
+                t_me = arrival_time(off + c.s_exit + me.LENGTH / 2 + 1.0, v, 1.2)
+                hold = d_me - me.LENGTH / 2 - 1.0  # stop point short of the zone
                 for veh, d_lane, vj in claims.get(c.other, ()):
                     if veh is me:
                         continue
-                    d_j = d_lane + c.other_s  # metres from j to the conflict point
-                    reach = veh.LENGTH / 2 + me.WIDTH / 2 + 1.0  # j's body touches the point within this
-                    if d_j < -reach:
-                        continue  # j has cleared it
-                    if d_j < reach:
-                        # j's body is at the point. If we are both there, the one further through goes on.
-                        if k == 0 and d_me < me.LENGTH / 2 + veh.WIDTH / 2 + 1.0 and d_me < d_j:
+                    d_j = d_lane + c.other_s  # metres from j to its zone entry
+                    if d_lane + c.other_exit < -(veh.LENGTH / 2 + 0.5):
+                        continue  # j has cleared the zone
+                    if d_j < veh.LENGTH / 2 + 0.5:
+                        # j's body is in the zone; a stopped j beside our way does not count.
+                        if vj < 0.3 and not self._in_corridor(me, path, veh, off + c.s_exit + me.LENGTH):
                             continue
-                        if vj < 0.3 and not self._in_corridor(me, path, veh, d_me + me.LENGTH):
-                            continue  # standing beside our way, not on it (breaks gridlocks)
-                        block_at = min(block_at, d_me - me.LENGTH / 2 - veh.WIDTH / 2 - 1.5)
+                        block_at = min(block_at, hold)
                         continue
                     if d_lane <= 0.0 and not must and vj > 0.5:
-                        # j is on its lane heading for the point and should give way: can it still stop?
-                        if d_j - reach > vj * vj / (2 * 5.0):
+                        # j is on its lane heading for the zone and should give way: can it still stop?
+                        if d_j - veh.LENGTH / 2 - 1.0 > vj * vj / 10.0:
                             continue
-                        t_j = arrival_time(d_j - reach, vj, 1.5)
-                        if t_j < arrival_time(d_me + me.LENGTH / 2 + reach, v, 1.2) + 1.0:
-                            block_at = min(block_at, d_me - me.LENGTH / 2 - veh.WIDTH / 2 - 1.5)
+                        if arrival_time(d_j - veh.LENGTH / 2, vj, 1.5) < t_me + 1.0:
+                            block_at = min(block_at, hold)
                         continue
                     # On the conflicting lane and moving, a yielding driver commits once it could no
-                    # longer stop short of the other lane (the same test the other driver makes).
-                    committed = k == 0 and v > 1.0 and d_me - (me.LENGTH / 2 + veh.WIDTH / 2 + 1.0) <= v * v / 10.0
+                    # longer stop short of the zone (the same test the other driver makes).
+                    committed = k == 0 and v > 1.0 and hold <= v * v / 10.0
                     if not must or committed:
                         continue
                     if vj < 0.3 and d_j > 8.0:
@@ -338,10 +337,10 @@ class Driver:
                         continue  # j must first stop at a red light
                     t_j = max(arrival_time(d_j, vj, 1.5), 0.0)
                     if t_j < t_me + p.yield_gap:
-                        if k > 0:
+                        if k > 0 and off - 1.0 <= hold:
                             yield_at = min(yield_at, off - 1.0)
-                        else:  # stopped on the lane already: hold short of the other lane
-                            block_at = min(block_at, d_me - me.LENGTH / 2 - veh.WIDTH / 2 - 1.5)
+                        else:  # the zone starts on this lane (or right at its start): hold short of it
+                            block_at = min(block_at, hold)
         return yield_at, block_at
 
     def _in_corridor(self, me, path: LanePath, other, length: float) -> bool:
