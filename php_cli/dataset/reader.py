@@ -196,7 +196,8 @@ def size_on_disk(root: Path) -> int:
     return total
 
 
-def _check_shard(root: Path, shard: int, features: dict[str, dict], ranges: list[tuple[int, int, int]]) -> None:
+def _check_shard(root: Path, shard: int, features: dict[str, dict], ranges: list[tuple[int, int, int]],
+                 decode: bool = True) -> None:
     """Decode one shard fully and check it against the meta's features and row ranges.
 
     :param ranges: ``(row_start, row_stop, episode_index)`` of the episodes the meta puts here
@@ -214,8 +215,9 @@ def _check_shard(root: Path, shard: int, features: dict[str, dict], ranges: list
         if rows != expected:
             raise DatasetError(path, f"has {rows} rows, {EPISODES_PATH} expects {expected}")
         episode_index, frame_index = [], []
+        columns = None if decode else ["episode_index", "frame_index"]
         for g in range(pf.num_row_groups):
-            group = pf.read_row_group(g)
+            group = pf.read_row_group(g, columns=columns)
             episode_index.append(group.column("episode_index").to_numpy())
             frame_index.append(group.column("frame_index").to_numpy())
     except (OSError, ValueError, pa.ArrowException) as e:  # a corrupt footer can fail to decode (ValueError)
@@ -240,8 +242,12 @@ def _check_shard(root: Path, shard: int, features: dict[str, dict], ranges: list
             raise DatasetError(path, "sha256 differs from its sidecar (corrupt)")
 
 
-def validate(root: str | os.PathLike) -> dict[str, Any]:
+def validate(root: str | os.PathLike, decode: bool = True) -> dict[str, Any]:
     """Check every shard against the meta; raise DatasetError naming the first bad file.
+
+    ``decode=False`` reads only the index columns and relies on the sidecar's sha256 for
+    the rest of the bytes (any change is still caught, only named less precisely): the
+    quick check a consumer such as ``php label`` runs before it reads.
 
     :return: a report: path, kind, format_version, episodes, frames, shards, towns,
         weathers, fps, size_bytes, valid (True), unreferenced (shard files the meta does not list)
@@ -274,7 +280,7 @@ def validate(root: str | os.PathLike) -> dict[str, Any]:
             if start != at:
                 raise DatasetError(episodes_path, f"shard {shard}: episode {index} starts at row {start}, not {at}")
             at = stop
-        _check_shard(root, shard, features, ranges)
+        _check_shard(root, shard, features, ranges, decode=decode)
     listed = {shard_path(root, s).name for s in by_shard}
     data = root / DATA_DIR
     unreferenced = (

@@ -89,7 +89,7 @@ def open_raw(root: str | os.PathLike, *, check: bool = True) -> Dataset:
         raise DatasetError(root / INFO_PATH, f"has no scene state to label (no column {missing[0]!r})")
     if check:
         try:
-            validate(root)
+            validate(root, decode=False)
         except DatasetError:
             raise
         except (ValueError, KeyError, TypeError) as e:  # what a damaged Parquet footer can still raise

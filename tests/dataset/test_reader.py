@@ -190,3 +190,14 @@ def test_unreferenced_shards_are_reported(raw):
     extra = shard_path(raw, 99)
     extra.write_bytes(shard_path(raw, 0).read_bytes())
     assert validate(raw)["unreferenced"] == [extra.name]
+
+
+def test_quick_validation_still_catches_a_flipped_image_byte(raw):
+    """``decode=False`` skips decoding the data pages but the sidecar sha256 sees every byte."""
+    assert validate(raw, decode=False)["valid"]
+    path = shard_path(raw, 0)
+    chunk = pq.read_metadata(path).row_group(0).column(2)
+    _flip(path, chunk.data_page_offset + chunk.total_compressed_size // 2, count=1)
+    with pytest.raises(DatasetError) as e:
+        validate(raw, decode=False)
+    assert e.value.path == path
