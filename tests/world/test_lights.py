@@ -93,7 +93,7 @@ def test_traffic_never_runs_red(walk_grid):
                 side = float(np.dot(front - h.position, d))
                 rel = front - h.position
                 lateral = abs(float(d[0] * rel[1] - d[1] * rel[0]))
-                key = (id(c), h.id)
+                key = (c.serial, h.id)  # not id(c): ids of removed cars are reused
                 if key in prev and prev[key] < 0.0 <= side and lateral < h.width / 2 and red[h.id] == SIGNAL_RED:
                     crossings += 1
                 prev[key] = side
