@@ -86,6 +86,10 @@ def main() -> None:
           + " (write: table, IMU/GPS and Parquet)")  # fmt: skip
     ratio = ms["render"] / ms["simulate"]
     print(f"render / simulate per recorded frame: {ratio:.2f}; {ms['render'] / views:.2f} ms per view")
+    episodes = max(sum(1 for _ in work_plan(cfg)), 1)
+    rest = 1e3 * (totals["render"] - totals["render_first"]) / max(frames - episodes, 1)
+    print(f"of which each episode's first frame (render caches filling): {1e3 * totals['render_first'] / episodes:.1f} ms; "
+          f"later frames: {rest:.1f} ms ({rest / views:.2f} ms per view, {rest / ms['simulate']:.2f}x simulate)")  # fmt: skip
     print(f"SUMMARY gen-data: {frames / wall:.1f} frames/s; per frame simulate {ms['simulate']:.1f} ms, "
           f"render {ms['render']:.1f} ms ({ms['render'] / views:.1f} ms/view, {ratio:.2f}x simulate), "
           f"encode {ms['encode']:.1f} ms, write {ms['write']:.1f} ms")  # fmt: skip

@@ -207,10 +207,14 @@ def render_and_encode(
         else (".png", [cv2.IMWRITE_PNG_COMPRESSION, 3])
     )
     out: dict[str, list[bytes]] = {name: [] for name in CAMERA_NAMES}
-    for scene in scenes:
+    for k, scene in enumerate(scenes):
         t0 = time.perf_counter()
         views = render_views(scene, rig, weather, rng, cfg.render)
         t1 = time.perf_counter()
+        if k == 0:
+            # The first frame of an episode fills the renderer's caches (weather maps, the
+            # lanes' shapes, ground cells): kept apart so benchmarks can show it.
+            timings["render_first"] += t1 - t0
         for name in CAMERA_NAMES:
             ok, buf = cv2.imencode(ext, cv2.cvtColor(views[name], cv2.COLOR_RGB2BGR), params)
             if not ok:
