@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from php_cli.world.sim import Episode, EpisodeConfig
-from php_cli.world.traffic import TrafficConfig, boxes_overlap
 from php_cli.world.towns import get_town
+from php_cli.world.traffic import TrafficConfig, boxes_overlap
 
 
 def test_cars_live_in_a_radius_around_the_ego():
