@@ -23,6 +23,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from php_cli.export.frame_view import GAP, tile
 from php_cli.label.config import LabelConfig
 from php_cli.label.double_edge import DoubleEdgeLabel
 from php_cli.label.reader import LabelledDataset
@@ -283,21 +284,11 @@ def _resize(image: np.ndarray, width: int) -> np.ndarray:
 
 
 def _name(image: np.ndarray, name: str) -> np.ndarray:
-    tile = image.copy()
+    out = image.copy()
     (tw, th), base = cv2.getTextSize(name, _FONT, 0.45, 1)
-    cv2.rectangle(tile, (0, 0), (tw + 8, th + base + 6), (0, 0, 0), -1)
-    cv2.putText(tile, name, (4, th + 3), _FONT, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
-    return tile
-
-
-def _row(tiles: list[np.ndarray], gap: int = 4) -> np.ndarray:
-    h = max(t.shape[0] for t in tiles)
-    parts = []
-    for t in tiles:
-        pad = np.full((h, t.shape[1], 3), 255, np.uint8)
-        pad[: t.shape[0]] = t
-        parts += [pad, np.full((h, gap, 3), 255, np.uint8)]
-    return np.concatenate(parts[:-1], axis=1)
+    cv2.rectangle(out, (0, 0), (tw + 8, th + base + 6), (0, 0, 0), -1)
+    cv2.putText(out, name, (4, th + 3), _FONT, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+    return out
 
 
 def agent_boxes(scene: SceneState) -> np.ndarray:
@@ -332,23 +323,23 @@ def render_label(
     :param caption: a line of text under the picture
     """
     panels = [bev_panel(label, cfg, a, size=panel, ego_size=ego_size, agents=agents) for a in ATTRIBUTES]
-    rows = [_row(panels)]
+    rows = [panels]
     width = panels[0].shape[1]
     if images:
         tiles = []
         for name, img in images.items():
-            tile = _resize(img, width)
+            cam = _resize(img, width)
             if name == "front" and rig is not None and name in rig.names:
-                tile = draw_planned_lane(tile, label, rig[name])
-            tiles.append(_name(tile, name))
-        rows.insert(0, _row(tiles))
-    full_width = max(r.shape[1] for r in rows)
-    rows = [np.pad(r, ((0, 0), (0, full_width - r.shape[1]), (0, 0)), constant_values=255) for r in rows]
+                cam = draw_planned_lane(cam, label, rig[name])
+            tiles.append(_name(cam, name))
+        rows.insert(0, tiles)
+    body = tile(rows)
+    full_width = body.shape[1]
     text = f"{caption}  speed limit {label.speed:.1f} m/s, signal {SIGNAL_NAMES[int(label.signal)]}".strip()
     foot = np.full((22, full_width, 3), 255, np.uint8)
     cv2.putText(foot, text, (6, 15), _FONT, 0.45, INK, 1, cv2.LINE_AA)
-    gap = np.full((4, full_width, 3), 255, np.uint8)
-    return np.concatenate([rows[0], gap, *rows[1:], foot], axis=0)
+    parts = [body, foot] if len(rows) > 1 else [body, np.full((GAP, full_width, 3), 255, np.uint8), foot]
+    return np.concatenate(parts, axis=0)
 
 
 def render_frame(ds: LabelledDataset, i: int, *, panel: int = 300) -> np.ndarray:
