@@ -222,10 +222,8 @@ class Driver:
         for k, (lid, off) in enumerate(ahead if ahead is not None else path.ahead(town, horizon)):
             if off > horizon:
                 break
-            lanes = [(lid, 0.0)]
-            if k > 0:
-                lanes += [(sib, 0.0) for sib in occ.siblings(lid)]
-            for lane, _ in lanes:
+            lanes = [lid, *occ.siblings(lid)] if k > 0 else [lid]
+            for lane in lanes:
                 for s_j, hl_j, v_j, obj in occ.on_lane.get(lane, ()):
                     if obj is me:
                         continue

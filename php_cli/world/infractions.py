@@ -21,7 +21,7 @@ import numpy as np
 
 from php_cli.world import geometry as geo
 from php_cli.world.routes import Route
-from php_cli.world.scene import SIGNAL_RED
+from php_cli.world.scene import SIGNAL_RED, body_kind
 from php_cli.world.town import Town
 from php_cli.world.traffic import footprint, polygons_overlap
 
@@ -163,11 +163,5 @@ class InfractionMonitor:
 
 
 def collision_kind(obj) -> str:
-    from php_cli.world.pedestrians import Pedestrian
-    from php_cli.world.traffic import Car
-
-    if isinstance(obj, Pedestrian):
-        return "pedestrian"
-    if isinstance(obj, Car) or getattr(obj, "speed", 0.0) > 0.0 and hasattr(obj, "action"):
-        return "vehicle"
-    return "static"
+    """``"vehicle"``, ``"pedestrian"`` or ``"static"`` (the leaderboard's collision classes)."""
+    return ("vehicle", "pedestrian", "static")[body_kind(obj)]

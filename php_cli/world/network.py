@@ -68,6 +68,18 @@ class TownNetwork(RoadNetwork):
         key = (int(np.floor(point[0] / CELL)), int(np.floor(point[1] / CELL)))
         return self._cells.get(key, np.zeros(0, dtype=np.int64))
 
+    def lanes_within(self, point: np.ndarray, radius: float) -> np.ndarray:
+        """Ids of lanes with a segment start within ``radius`` m of ``point`` (sorted), through the grid."""
+        lo = np.floor((np.asarray(point[:2], float) - radius) / CELL).astype(int)
+        hi = np.floor((np.asarray(point[:2], float) + radius) / CELL).astype(int)
+        parts = [self._cells[(i, j)] for i in range(lo[0], hi[0] + 1) for j in range(lo[1], hi[1] + 1)
+                 if (i, j) in self._cells]
+        if not parts:
+            return np.zeros(0, dtype=self.seg_lane.dtype)
+        segs = np.unique(np.concatenate(parts))
+        near = np.linalg.norm(self.seg_a[segs] - np.asarray(point[:2], float)[None], axis=1) < radius
+        return np.unique(self.seg_lane[segs[near]])
+
     def locate(self, point: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Lanes near a world point, one entry per lane.
 

@@ -23,14 +23,12 @@ from php_cli.world.lights import LightController
 from php_cli.world.pedestrians import Pedestrians
 from php_cli.world.routes import Route, RoutePlanner
 from php_cli.world.scene import (
-    AGENT_OBSTACLE,
-    AGENT_PEDESTRIAN,
-    AGENT_VEHICLE,
     SIGNAL_NONE,
     AgentSet,
     CrosswalkSet,
     LaneSet,
     SceneState,
+    body_kind,
 )
 from php_cli.world.town import Town
 from php_cli.world.traffic import Traffic, TrafficConfig, build_claims, build_occupancy
@@ -228,10 +226,7 @@ class Episode:
 
 def lanes_near(town: Town, xy: np.ndarray, radius: float) -> np.ndarray:
     """Ids of lanes with a centre point within ``radius`` m of ``xy``."""
-    net = town.network
-    a = net.seg_a
-    d = np.linalg.norm(a - xy[None, :2], axis=1) < radius
-    return np.unique(net.seg_lane[d])
+    return town.network.lanes_within(xy, radius)
 
 
 def lane_set(town: Town, ids: np.ndarray) -> LaneSet:
@@ -254,15 +249,11 @@ def lane_set(town: Town, ids: np.ndarray) -> LaneSet:
 
 
 def agent_set(objs: list, centre: np.ndarray, radius: float) -> AgentSet:
-    from php_cli.world.pedestrians import Pedestrian
-
     objs = [o for o in objs if np.linalg.norm(o.position - centre) < radius]
     if not objs:
         return AgentSet.empty()
-    kind = [AGENT_PEDESTRIAN if isinstance(o, Pedestrian) else AGENT_VEHICLE if hasattr(o, "action") else AGENT_OBSTACLE
-            for o in objs]
     return AgentSet(
-        kind=np.array(kind, np.int8),
+        kind=np.array([body_kind(o) for o in objs], np.int8),
         xy=np.array([o.position for o in objs], np.float32),
         heading=np.array([o.heading for o in objs], np.float32),
         length=np.array([o.LENGTH for o in objs], np.float32),

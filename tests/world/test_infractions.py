@@ -123,3 +123,27 @@ def test_infraction_score_penalties():
     inf.collisions["pedestrian"] = 1
     inf.red_light = 1
     assert np.isclose(inf.score(), 0.6 * 0.5 * 0.7)
+
+
+def test_lanes_within_matches_a_scan_of_every_segment(small_grid):
+    """The grid look-up finds exactly the lanes a scan of all segments finds."""
+    net = small_grid.network
+    rng = np.random.default_rng(0)
+    lo, hi = net.bounds
+    for _ in range(100):
+        p = rng.uniform(lo - 30.0, hi + 30.0)
+        r = float(rng.uniform(1.0, 150.0))
+        scan = np.unique(net.seg_lane[np.linalg.norm(net.seg_a - p[None], axis=1) < r])
+        assert np.array_equal(net.lanes_within(p, r), scan)
+
+
+def test_collision_kind_of_each_body(small_grid):
+    from php_cli.world.infractions import collision_kind
+
+    ep = empty_episode(small_grid)
+    rec, xy, _h = straight_lane(small_grid)
+    car = Car(ep.road, small_grid, LanePath([rec.id], 42.0), speed=0.0, params=DriverParams())
+    walker = Pedestrian(ep.road, xy, xy + np.array([5.0, 0.0]), 1.0, None)
+    assert [collision_kind(o) for o in (car, ep.ego, walker, Obstacle(ep.road, xy))] == [
+        "vehicle", "vehicle", "pedestrian", "static"
+    ]
