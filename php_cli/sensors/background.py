@@ -14,7 +14,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from php_cli.sensors.camera import CameraConfig, ground_homography, pixel_rays
+from php_cli.sensors.camera import CameraConfig, ground_homography, pixel_ray_planes
 from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.ground import GRASS, Ground, GroundTexture, wet
 from php_cli.sensors.weather import Weather
@@ -25,7 +25,8 @@ FRONT_BUMPER = 2.3  # the ego's headlights sit this far ahead of its centre [m]
 
 def haze(distance: np.ndarray, weather: Weather, config: RenderConfig) -> np.ndarray:
     """Fog weight at a distance [m]: exponential fog, plus a fade to fog colour by ``ground_range``."""
-    d = np.asarray(distance, dtype=float)
+    d = np.asarray(distance)
+    d = d if d.dtype.kind == "f" else d.astype(float)  # float32 in, float32 out
     fog = 1.0 - np.exp(-weather.fog_density * d)
     r0, r1 = config.haze_start * config.ground_range, config.ground_range
     t = np.clip((d - r0) / (r1 - r0), 0.0, 1.0)
@@ -34,18 +35,23 @@ def haze(distance: np.ndarray, weather: Weather, config: RenderConfig) -> np.nda
 
 def sky_colour(elevation: np.ndarray, weather: Weather) -> np.ndarray:
     """RGB (..., 3) of the sky at an elevation above the horizon [rad]."""
-    t = np.clip(np.asarray(elevation) / (np.pi / 2), 0.0, 1.0) ** 0.55
+    t = _sky_t(elevation)
     return (1 - t)[..., None] * np.asarray(weather.sky_horizon) + t[..., None] * np.asarray(weather.sky_top)
 
 
 def headlight(xy_ego: np.ndarray, weather: Weather) -> np.ndarray:
     """RGB light factor (..., 3) the ego's own lamps cast at ego-frame ground points (night only)."""
     xy = np.asarray(xy_ego, dtype=float)
-    out = np.zeros((*xy.shape[:-1], 3))
     if not weather.night or weather.headlights <= 0:
-        return out
+        return np.zeros((*xy.shape[:-1], 3))
+    return weather.headlights * _headlight_pattern(xy)
+
+
+def _headlight_pattern(xy: np.ndarray) -> np.ndarray:
+    """The lamps' light (..., 3) at ego-frame ground points, per unit of ``Weather.headlights``
+    (in the points' float dtype)."""
     fx = xy[..., 0] - FRONT_BUMPER
-    beam = np.zeros(xy.shape[:-1])
+    beam = np.zeros(xy.shape[:-1], xy.dtype)
     for lamp_y in (-0.7, 0.7):
         angle = np.arctan2(xy[..., 1] - lamp_y, np.maximum(fx, 1e-3))
         beam += np.exp(-((angle / 0.32) ** 2))
@@ -53,9 +59,8 @@ def headlight(xy_ego: np.ndarray, weather: Weather) -> np.ndarray:
     beam *= (fx > 0) * np.clip(fx / 3.0, 0.0, 1.0) / (1.0 + (d / 14.0) ** 2)
     behind = -xy[..., 0] - FRONT_BUMPER
     rear = np.exp(-(np.maximum(behind, 0.0) ** 2 + xy[..., 1] ** 2) / 4.0) * (behind > -0.5)
-    out += weather.headlights * 0.9 * beam[..., None] * np.array([1.0, 0.95, 0.82])
-    out += weather.headlights * 0.12 * rear[..., None] * np.array([1.0, 0.1, 0.08])
-    return out
+    tint = lambda *rgb: np.array(rgb, xy.dtype)  # noqa: E731
+    return 0.9 * beam[..., None] * tint(1.0, 0.95, 0.82) + 0.12 * rear[..., None] * tint(1.0, 0.1, 0.08)
 
 
 @dataclass(frozen=True)
@@ -68,33 +73,83 @@ class CameraGround:
     near_row: int  # rows from this one down see only ground within the fine texture
 
 
-@lru_cache(maxsize=64)
-def camera_ground(cam: CameraConfig, weather: Weather, config: RenderConfig) -> CameraGround:
-    """The maps for ``pixel = texture * A / 128 + B`` and the rows each texture serves."""
-    rays = pixel_rays(cam)  # (H, W, 3) ego frame
-    down = -rays[..., 2]
+@dataclass(frozen=True)
+class _CameraGeometry:
+    """The weather-free part of a camera's maps: where each pixel's ray meets the ground.
+
+    (H, W) float32 planes: per-channel arithmetic on them is several times faster in numpy
+    than broadcasting over a trailing axis of three.
+    """
+
+    distance: np.ndarray  # fog distance: from the camera or the ego, whichever is more; 1e9 on the sky [m]
+    hit: np.ndarray  # (H, W, 2) ego-frame ground point (0 on the sky) [m]
+    sky_t: np.ndarray  # sky gradient parameter: of the grazing angle on the ground, of the elevation above
+    fresnel: np.ndarray  # wet-road reflectance (0 on the sky)
+    ground: np.ndarray  # 1 where the ray meets the ground, 0 on the sky
+    first_row: int
+    near_row: int
+
+
+def _sky_t(elevation: np.ndarray) -> np.ndarray:
+    return np.clip(np.asarray(elevation) / (np.pi / 2), 0.0, 1.0) ** 0.55
+
+
+@lru_cache(maxsize=16)
+def _camera_geometry(cam: CameraConfig, config: RenderConfig) -> _CameraGeometry:
+    rx, ry, rz = pixel_ray_planes(cam, np.float32)  # ego frame; float32 is plenty for lighting and fog
+    down = -rz
     ground = down > 1e-4
-    t = np.where(ground, cam.z / np.maximum(down, 1e-4), 0.0)  # distance from the camera [m]
-    hit = np.array([cam.x, cam.y])[None, None] + t[..., None] * rays[..., :2]  # ego-frame ground point
-    reach = np.where(ground, np.hypot(hit[..., 0], hit[..., 1]), np.inf)  # from the ego centre [m]
-    fog = haze(np.where(ground, np.maximum(t, reach), 1e9), weather, config)
-    sun = weather.sun_direction()
-    light = np.asarray(weather.ambient) + np.asarray(weather.sun) * max(sun[2], 0.0)
-    light = light[None, None, :] + headlight(hit, weather)
-    grazing = np.arcsin(np.clip(down, 0.0, 1.0))
-    fresnel = 0.03 + 0.97 * (1.0 - np.sin(grazing)) ** 5
-    sheen = (weather.wetness * 0.55 * fresnel)[..., None] * sky_colour(grazing, weather)
-    a = np.where(ground[..., None], (1.0 - fog)[..., None] * light * A_SCALE, 0.0)
-    fog_rgb = fog[..., None] * np.asarray(weather.fog_colour) + (1.0 - fog)[..., None] * sheen
-    b = np.where(ground[..., None], fog_rgb, sky_colour(np.arcsin(np.clip(rays[..., 2], 0.0, 1.0)), weather))
-    a = np.clip(a, 0, 255).round().astype(np.uint8)
-    b = np.clip(b, 0, 255).round().astype(np.uint8)
-    lit = np.flatnonzero(a.max(axis=(1, 2)) > 0)
-    first = int(lit[0]) if len(lit) else cam.height
+    t = np.where(ground, np.float32(cam.z) / np.maximum(down, 1e-4), 0.0)  # distance from the camera [m]
+    hx, hy = cam.x + t * rx, cam.y + t * ry  # ego-frame ground point [m]
+    reach = np.where(ground, np.sqrt(hx * hx + hy * hy), np.inf)  # from the ego centre [m]
+    distance = np.where(ground, np.maximum(t, reach), 1e9)
+    elevation = np.arcsin(np.clip(np.abs(rz), 0.0, 1.0))  # above the horizon on the sky, grazing angle on the ground
+    fresnel = np.where(ground, 0.03 + 0.97 * (1.0 - np.sin(elevation)) ** 5, 0.0)
+    # Beyond ground_range the haze is total: no texture shows there, whatever the weather.
+    shown = np.flatnonzero((distance < config.ground_range).any(axis=1))
+    first = int(shown[0]) if len(shown) else cam.height
     # The fine texture's corner snaps to its texel grid: keep two texels of margin.
     misses = np.flatnonzero(~(reach < config.near_range - 2 * config.near_resolution).all(axis=1))
     near_row = max(first, int(misses[-1]) + 1 if len(misses) else 0)
-    return CameraGround(a, b, first, near_row)
+    f32 = lambda v: np.ascontiguousarray(v, dtype=np.float32)  # noqa: E731
+    hit = np.stack([np.where(ground, hx, 0.0), np.where(ground, hy, 0.0)], axis=-1)
+    return _CameraGeometry(f32(distance), f32(hit), f32(_sky_t(elevation)), f32(fresnel), f32(ground), first,
+                           near_row)  # fmt: skip
+
+
+@lru_cache(maxsize=16)
+def _camera_headlights(cam: CameraConfig, config: RenderConfig) -> tuple[np.ndarray, ...]:
+    """Per channel, the (H, W) float32 headlight pattern on the ground the camera sees (see ``headlight``)."""
+    pattern = _headlight_pattern(_camera_geometry(cam, config).hit).astype(np.float32)
+    return tuple(np.ascontiguousarray(pattern[..., c]) for c in range(3))
+
+
+@lru_cache(maxsize=64)
+def camera_ground(cam: CameraConfig, weather: Weather, config: RenderConfig) -> CameraGround:
+    """The maps for ``pixel = texture * A / 128 + B`` and the rows each texture serves.
+
+    The camera's geometry is cached apart from the weather, so a new weather costs a few
+    float32 operations per channel.
+    """
+    g = _camera_geometry(cam, config)
+    clear = 1.0 - haze(g.distance, weather, config)  # 0 on the sky
+    sun = weather.sun_direction()
+    light = np.asarray(weather.ambient) + np.asarray(weather.sun) * max(sun[2], 0.0)
+    lamps = _camera_headlights(cam, config) if weather.night and weather.headlights > 0 else None
+    wet_sheen = g.fresnel * np.float32(weather.wetness * 0.55)
+    a_planes, b_planes = [], []
+    for c in range(3):
+        lit = np.float32(light[c]) if lamps is None else np.float32(light[c]) + np.float32(weather.headlights) * lamps[c]
+        a_planes.append(clear * lit)
+        horizon, top = np.float32(weather.sky_horizon[c]), np.float32(weather.sky_top[c])
+        sky = horizon + g.sky_t * (top - horizon)  # seen above the horizon, mirrored by a wet road
+        fog = np.float32(weather.fog_colour[c])
+        on_ground = fog + clear * (sky * wet_sheen - fog)
+        b_planes.append(sky + g.ground * (on_ground - sky))
+    # convertScaleAbs rounds and saturates to uint8; every value here is non-negative.
+    a = cv2.merge([cv2.convertScaleAbs(p, alpha=A_SCALE) for p in a_planes])
+    b = cv2.merge([cv2.convertScaleAbs(p) for p in b_planes])
+    return CameraGround(a, b, g.first_row, g.near_row)
 
 
 def _warp(texture: GroundTexture, ego_pose: np.ndarray, cam: CameraConfig, rows: tuple[int, int],

@@ -192,8 +192,16 @@ def ground_homography(ego_pose: np.ndarray, cam: CameraConfig) -> np.ndarray:
 
 def pixel_rays(cam: CameraConfig) -> np.ndarray:
     """Unit ray directions (H, W, 3) in the ego frame through every pixel centre."""
-    k_inv = np.linalg.inv(cam.intrinsics())
-    u, v = np.meshgrid(np.arange(cam.width, dtype=float), np.arange(cam.height, dtype=float))
-    pix = np.stack([u, v, np.ones_like(u)], axis=-1)  # (H, W, 3)
-    rays = pix @ k_inv.T @ cam.rotation()  # camera -> ego: R^T, applied to row vectors
-    return rays / np.linalg.norm(rays, axis=-1, keepdims=True)
+    x, y, z = pixel_ray_planes(cam)
+    return np.stack([x, y, z], axis=-1)
+
+
+def pixel_ray_planes(cam: CameraConfig, dtype: type = np.float64) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The unit rays' x, y and z components, each (H, W): 2-D planes, not a trailing axis of three,
+    keep every operation one fast elementwise loop."""
+    m = (np.linalg.inv(cam.intrinsics()).T @ cam.rotation()).astype(dtype)  # camera -> ego: R^T on row vectors
+    u = np.arange(cam.width, dtype=dtype)[None, :]
+    v = np.arange(cam.height, dtype=dtype)[:, None]
+    planes = [u * m[0, i] + v * m[1, i] + m[2, i] for i in range(3)]  # (u, v, 1) @ m, one component each
+    norm = np.sqrt(planes[0] * planes[0] + planes[1] * planes[1] + planes[2] * planes[2])
+    return tuple(p / norm for p in planes)

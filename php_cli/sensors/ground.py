@@ -24,6 +24,7 @@ import numpy as np
 from highway_env.road.lane import LineType
 
 from php_cli.sensors.config import RenderConfig
+from php_cli.sensors.periodic import periodic_window
 from php_cli.sensors.weather import Weather
 from php_cli.world.geometry import box_corners
 from php_cli.world.scene import LaneSet, SceneState
@@ -305,7 +306,7 @@ _ASSEMBLED: dict[tuple, tuple] = {}  # the lane part of GroundShapes for a recen
 def ground_shapes(scene: SceneState, weather: Weather, config: RenderConfig) -> GroundShapes:
     """Build the frame's ground shapes (the static part comes from caches keyed by content)."""
     lanes = scene.lanes
-    key = (config, tuple(_lane_keys(lanes, lanes.offsets.astype(np.int64)))) if len(lanes.centre) else None
+    key = (config, _lane_set_key(lanes)) if len(lanes.centre) else None
     part = _ASSEMBLED.get(key)
     if part is None:
         part = _assemble(lane_shapes(lanes, config))
@@ -316,6 +317,15 @@ def ground_shapes(scene: SceneState, weather: Weather, config: RenderConfig) -> 
     paint, paint_key = _paint(scene, config)
     return GroundShapes(*part, paint=paint, shadows=shadows, shadow_xy=shadow_xy, shade=shade,
                         static_key=(key, paint_key))  # fmt: skip
+
+
+_DRAWN_LANE_FIELDS = ("ids", "offsets", "centre", "left", "right", "width", "junction", "line_right", "line_left")
+
+
+def _lane_set_key(lanes: LaneSet) -> bytes:
+    """The exact content of a lane set as far as drawing goes: equal keys, equal shapes."""
+    parts = [np.ascontiguousarray(getattr(lanes, f)) for f in _DRAWN_LANE_FIELDS]
+    return repr([(p.dtype.str, p.shape) for p in parts]).encode() + b"".join(p.tobytes() for p in parts)
 
 
 def _assemble(shapes: list[_LaneShape]) -> tuple:
@@ -405,26 +415,29 @@ def _blotches() -> np.ndarray:
     """Periodic (256, 256) unit-variance noise of blotches ~12, 3 and 0.75 m across (one tile period)."""
     rng = np.random.default_rng(1234)  # fixed: the ground looks the same in every run
     n = 256
-    freq = np.fft.fftfreq(n)
-    f2 = freq[:, None] ** 2 + freq[None, :] ** 2
-    noise = np.zeros((n, n))
-    for scale, amp in ((0.02, 1.0), (0.08, 0.5), (0.3, 0.35)):
-        spectrum = np.fft.fft2(rng.standard_normal((n, n))) * np.exp(-f2 / (2 * scale**2))
-        layer = np.real(np.fft.ifft2(spectrum))
+    f2 = np.fft.fftfreq(n)[:, None] ** 2 + np.fft.rfftfreq(n)[None, :] ** 2
+    noise = np.zeros((n, n), np.float32)
+    for scale, amp in ((0.02, 1.0), (0.08, 0.5), (0.3, 0.35)):  # real FFTs in float32: a few ms, once per process
+        spectrum = np.fft.rfft2(rng.standard_normal((n, n), dtype=np.float32)) * np.exp(-f2 / (2 * scale**2))
+        layer = np.fft.irfft2(spectrum.astype(np.complex64), s=(n, n))
         noise += amp * layer / layer.std()
     return (noise / noise.std()).astype(np.float32)
 
 
+@lru_cache(maxsize=4)
+def _blotch_tile(tile: int) -> np.ndarray:
+    """The blotches resampled to one tile period of ``tile`` texels (float32)."""
+    return cv2.resize(_blotches(), (tile, tile), interpolation=cv2.INTER_CUBIC)
+
+
 @lru_cache(maxsize=12)  # two textures x the presets' six wetness levels
-def _tiled_background(size: int, resolution: float, colour: tuple[float, float, float]) -> np.ndarray:
-    """A ground albedo (size + tile)^2 with faint world-anchored blotches, periodic in ``tile`` texels."""
+def _background_tile(resolution: float, colour: tuple[float, float, float]) -> np.ndarray:
+    """One period (tile, tile, 3) uint8 of the ground albedo with its faint world-anchored blotches."""
     tile = round(TILE_PERIOD / resolution)
-    noise = cv2.resize(_blotches(), (tile, tile), interpolation=cv2.INTER_CUBIC)
-    reps = (size + tile) // tile + 1
-    big = np.tile(noise, (reps, reps))[: size + tile, : size + tile]
-    tint = np.array([1.0, 0.9, 1.3], np.float32)  # drier patches go yellow-brown, damper ones darker green
-    out = np.asarray(colour, np.float32)[None, None, :] * (1.0 + 0.07 * big[..., None] * tint)
-    return np.clip(out, 0, 255).astype(np.uint8)
+    noise = _blotch_tile(tile)
+    tint = (1.0, 0.9, 1.3)  # drier patches go yellow-brown, damper ones darker green
+    # colour * (1 + 0.07 * noise * tint), rounded and saturated to uint8, one channel at a time
+    return cv2.merge([cv2.convertScaleAbs(noise, alpha=0.07 * c * k, beta=c) for c, k in zip(colour, tint, strict=True)])
 
 
 _FAR: dict[tuple, GroundTexture] = {}  # recent coarse textures by static content and cell
@@ -463,9 +476,8 @@ def rasterise(shapes: GroundShapes, lo: np.ndarray, span: float, weather: Weathe
     size = int(math.ceil(span / res)) + 1
     origin = corner * res
     lo, hi = origin, origin + size * res
-    tile = round(TILE_PERIOD / res)
-    ox, oy = (int(c) % tile for c in corner)
-    image = _tiled_background(size, res, wet(GRASS, weather, 0.3))[oy : oy + size, ox : ox + size].copy()
+    image = periodic_window(_background_tile(res, wet(GRASS, weather, 0.3)), (int(corner[1]), int(corner[0])),
+                            (size, size))  # fmt: skip
     scale = np.array([ONE / res, ONE / res])
     shift = -(origin / res + 0.5) * ONE
 
@@ -476,11 +488,13 @@ def rasterise(shapes: GroundShapes, lo: np.ndarray, span: float, weather: Weathe
         b = p.box
         if not len(b):
             return []
-        which = np.flatnonzero((b[:, 0] < hi[0]) & (b[:, 2] > lo[0]) & (b[:, 1] < hi[1]) & (b[:, 3] > lo[1]))
-        if not len(which):
+        vis = (b[:, 0] < hi[0]) & (b[:, 2] > lo[0]) & (b[:, 1] < hi[1]) & (b[:, 3] > lo[1])
+        if not vis.any():
             return []
-        fx = fixed(p.points)
-        return [fx[a:b] for a, b in np.take(p.spans, which, axis=0).tolist()]
+        n = p.spans[:, 1] - p.spans[:, 0]
+        fx = fixed(np.compress(np.repeat(vis, n), p.points, axis=0))  # the visible pieces' points only
+        ends = np.cumsum(np.compress(vis, n)).tolist()
+        return [fx[a:b] for a, b in zip([0, *ends[:-1]], ends, strict=True)]
 
     aa = cv2.LINE_AA if config.antialias else cv2.LINE_8
     rings = pieces(shapes.pavement)

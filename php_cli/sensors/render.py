@@ -4,7 +4,8 @@ Per frame the ground is rasterised once (:mod:`php_cli.sensors.ground`) and the 
 things are turned into lit quads once (:mod:`php_cli.sensors.boxes`); per camera the
 ground is warped in, the quads painted far to near, then rain and sensor noise added.
 Rain and noise come from banks generated once and sampled at random offsets drawn from
-``rng``, which keeps them cheap and the output a pure function of the inputs and the seed.
+``rng`` (the noise bank is one period, windowed as if repeated), which keeps them cheap
+and the output a pure function of the inputs and the seed.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from php_cli.sensors.boxes import draw_quads, scene_quads
 from php_cli.sensors.camera import CameraRig
 from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.ground import rasterise_ground
+from php_cli.sensors.periodic import periodic_blocks
 from php_cli.sensors.weather import Weather
 from php_cli.world.scene import SceneState
 
@@ -45,10 +47,10 @@ def render_views(
             cv2.add(image, _window(layer, cam.width, cam.height, rng), dst=image)
         if weather.noise_sigma > 0:
             up, down = _noise_bank(cam.width, cam.height, weather.noise_sigma)
-            oy, ox = rng.integers(0, cam.height), rng.integers(0, cam.width)
-            window = np.s_[oy : oy + cam.height, ox : ox + cam.width]
-            cv2.add(image, up[window], dst=image)
-            cv2.subtract(image, down[window], dst=image)
+            offset = (int(rng.integers(0, cam.height)), int(rng.integers(0, cam.width)))
+            for dst, src in periodic_blocks(offset, (cam.height, cam.width), up.shape[:2]):
+                cv2.add(image[dst], up[src], dst=image[dst])
+                cv2.subtract(image[dst], down[src], dst=image[dst])
         views[cam.name] = image
     return views
 
@@ -61,13 +63,18 @@ def _window(bank: np.ndarray, width: int, height: int, rng: np.random.Generator)
 
 @lru_cache(maxsize=16)
 def _noise_bank(width: int, height: int, sigma: float) -> tuple[np.ndarray, np.ndarray]:
-    """Gaussian sensor noise (2H, 2W, 3) [DN] split into its positive and negative parts (uint8 each).
+    """One period (H, W, 3) of Gaussian sensor noise [DN], split into its positive and negative parts
+    (uint8 each), to be windowed at a random offset as if repeated. Two saturating uint8
+    operations cost a tenth of one mixed-type addition."""
+    up, down = _unit_noise(width, height)
+    return cv2.convertScaleAbs(up, alpha=sigma), cv2.convertScaleAbs(down, alpha=sigma)
 
-    Two saturating uint8 operations cost a tenth of one mixed-type addition.
-    """
-    rng = np.random.default_rng(7)
-    noise = np.round(rng.normal(0.0, sigma, (2 * height, 2 * width, 3)))
-    return np.clip(noise, 0, 255).astype(np.uint8), np.clip(-noise, 0, 255).astype(np.uint8)
+
+@lru_cache(maxsize=4)
+def _unit_noise(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit Gaussian noise (H, W, 3) float32, as its positive part and its negated negative part."""
+    noise = np.random.default_rng(7).standard_normal((height, width, 3), dtype=np.float32)
+    return np.maximum(noise, 0.0), np.maximum(-noise, 0.0)
 
 
 @lru_cache(maxsize=16)
