@@ -153,12 +153,13 @@ def camera_ground(cam: CameraConfig, weather: Weather, config: RenderConfig) -> 
 
 
 def _warp(texture: GroundTexture, ego_pose: np.ndarray, cam: CameraConfig, rows: tuple[int, int],
-          border: tuple) -> np.ndarray:  # fmt: skip
-    """Rows ``rows[0]:rows[1]`` of the camera's view of one texture, through the ground homography."""
+          border: tuple, out: np.ndarray) -> None:  # fmt: skip
+    """Rows ``rows[0]:rows[1]`` of the camera's view of one texture, through the ground homography,
+    into ``out`` (those rows of the image)."""
     shift = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, -rows[0]], [0.0, 0.0, 1.0]])
     h = shift @ ground_homography(ego_pose, cam) @ texture.world_from_texel()
-    return cv2.warpPerspective(
-        texture.image, h, (cam.width, rows[1] - rows[0]), flags=cv2.INTER_LINEAR,
+    cv2.warpPerspective(
+        texture.image, h, (cam.width, rows[1] - rows[0]), dst=out, flags=cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_CONSTANT, borderValue=border,
     )  # fmt: skip
 
@@ -168,7 +169,8 @@ def render_background(ground: Ground, ego_pose: np.ndarray, cam: CameraConfig, w
     """The camera's view of the ground and sky (H, W, 3) uint8, before anything standing is drawn.
 
     Only rows that show ground are warped (the sky would map through the plane's far
-    side, slowly and for nothing): the fine texture from ``near_row`` down, the coarse above.
+    side, slowly and for nothing): the fine texture from ``near_row`` down, the coarse above,
+    each straight into its rows of the image, which are then lit in place.
     """
     g = camera_ground(cam, weather, config)
     top, mid = g.first_row, g.near_row
@@ -177,13 +179,11 @@ def render_background(ground: Ground, ego_pose: np.ndarray, cam: CameraConfig, w
     image = np.empty_like(g.b)
     image[:top] = g.b[:top]  # sky and fully fogged ground; the rows below are composed in place
     border = tuple(float(c) for c in wet(GRASS, weather, 0.3))
-    parts = []
     if mid > top:
-        parts.append(_warp(ground.far, ego_pose, cam, (top, mid), border))
+        _warp(ground.far, ego_pose, cam, (top, mid), border, image[top:mid])
     if cam.height > mid:
-        parts.append(_warp(ground.near, ego_pose, cam, (mid, cam.height), border))
-    warped = parts[0] if len(parts) == 1 else np.concatenate(parts)
-    rows = slice(top, cam.height)
-    cv2.multiply(warped, g.a[rows], dst=warped, scale=1.0 / A_SCALE)
-    cv2.add(warped, g.b[rows], dst=image[rows])
+        _warp(ground.near, ego_pose, cam, (mid, cam.height), border, image[mid:])
+    rows = image[top:]
+    cv2.multiply(rows, g.a[top:], dst=rows, scale=1.0 / A_SCALE)
+    cv2.add(rows, g.b[top:], dst=rows)
     return image

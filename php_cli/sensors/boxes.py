@@ -3,10 +3,11 @@
 Every agent and light is a small set of boxes in its own frame, from a per-kind
 template (a car: body, cabin and four lamps; a pedestrian: legs, torso, head; a light:
 pole, housing and three lamps); lamps are boxes of zero depth that keep one face. A
-frame's quads are built once in the world frame (:func:`scene_quads`); each camera then
-culls them (back faces, frustum), clips the ones crossing its near plane in camera
-space and paints them far to near (:func:`draw_quads`): groups (one agent, one light)
-by distance, a group's quads by their template ``order``.
+frame's quads are built once in the world frame (:func:`scene_quads`); the cameras then
+cull them (back faces, frustum) and order them far to near, all at once
+(:func:`project_quads`): groups (one agent, one light) by distance, a group's quads by
+their template ``order``. Each camera paints its list, clipping the quads that cross its
+near plane in camera space (:func:`paint_quads`).
 """
 
 from __future__ import annotations
@@ -313,71 +314,99 @@ def _frustum(cam: CameraConfig) -> np.ndarray:
     return planes / np.linalg.norm(planes, axis=1, keepdims=True)
 
 
-def draw_quads(image: np.ndarray, quads: Quads, ego_pose: np.ndarray, cam: CameraConfig, weather: Weather,
-               config: RenderConfig) -> None:  # fmt: skip
-    """Paint the quads ``cam`` sees onto its image, far to near, clipped at the near plane.
+@dataclass
+class QuadDraws:
+    """One camera's quads to paint, far to near."""
 
-    Groups whose bounding sphere lies outside the view frustum go first, then back faces
-    and quads wholly outside; quads smaller than half a pixel are skipped, lamps aside.
+    fixed: np.ndarray  # (N, 4, 2) int32 corner pixels in fixed point (``SHIFT`` bits); for ``inside`` quads
+    camera: np.ndarray  # (N, 4, 3) corners in the camera frame, to clip those crossing the near plane [m]
+    inside: np.ndarray  # (N,) bool: wholly in front of the near plane
+    colour: np.ndarray  # (N, 3) RGB, fogged
+    emissive: np.ndarray  # (N,) bool
+
+
+def project_quads(quads: Quads, ego_pose: np.ndarray, cams: tuple[CameraConfig, ...], weather: Weather,
+                  config: RenderConfig) -> list[QuadDraws | None]:  # fmt: skip
+    """What each camera paints of the quads, far to near (None: nothing), all cameras at once.
+
+    Groups whose bounding sphere lies outside a view frustum go first, then back faces;
+    quads smaller than half a pixel are skipped, lamps aside, as are the quads wholly
+    outside the view after projection (OpenCV clips them for free). Every camera's
+    arithmetic runs in the same numpy calls: per-call overhead, not arithmetic, is what
+    a few hundred quads cost.
     """
+    n_cams = len(cams)
     if not len(quads):
-        return
-    m = camera_from_world(ego_pose, cam)
-    rot, trans = m[:3, :3], m[:3, 3]
-    cam_pos = -rot.T @ trans
-    f, k, planes = cam.focal, camera_matrix(cam), _frustum(cam)
-    gc = quads.centre @ rot.T + trans
-    out = (gc @ planes.T > quads.radius[:, None]).any(axis=1) | (gc[:, 2] < config.near - quads.radius)
-    sel = np.flatnonzero(~np.take(out, quads.group))
-    if not len(sel):
-        return
-    pts = np.take(quads.points, sel, axis=0)
-    normal = np.take(quads.normal, sel, axis=0)
-    facing = np.einsum("ij,ij->i", normal, cam_pos - pts[:, 0]) > 1e-6
-    sel, pts = sel[facing], np.compress(facing, pts, axis=0)
-    if not len(sel):
-        return
-    pc = (pts.reshape(-1, 3) @ rot.T + trans).reshape(-1, 4, 3)  # camera frame
+        return [None] * n_cams
+    m = np.stack([camera_from_world(ego_pose, cam) for cam in cams])
+    rot, trans = m[:, :3, :3], m[:, :3, 3]  # (C, 3, 3), (C, 3)
+    cam_pos = -np.einsum("cji,cj->ci", rot, trans)  # -R^T t: each camera's centre in the world [m]
+    planes = np.stack([_frustum(cam) for cam in cams])  # (C, 4, 3)
+    gc = np.einsum("gk,cjk->cgj", quads.centre, rot) + trans[:, None, :]  # group centres, camera frames
+    out = (np.einsum("cgj,cpj->cgp", gc, planes) > quads.radius[None, :, None]).any(axis=2)
+    out |= gc[..., 2] < config.near - quads.radius
+    first = quads.points[:, 0]
+    facing = np.einsum("mj,cmj->cm", quads.normal, cam_pos[:, None, :] - first[None]) > 1e-6
+    ci, mi = np.nonzero(facing & ~np.take(out, quads.group, axis=1))  # candidates, camera-major
+    if not len(ci):
+        return [None] * n_cams
+    pc = np.einsum("nkj,nij->nki", np.take(quads.points, mi, axis=0), np.take(rot, ci, axis=0))
+    pc += np.take(trans, ci, axis=0)[:, None, :]  # (N, 4, 3) camera frame
     z = pc[..., 2]
     inside = z.min(axis=1) >= config.near
+    focal = np.array([cam.focal for cam in cams])
+    principal = np.stack([camera_matrix(cam)[:2, 2] for cam in cams])
     with np.errstate(divide="ignore", invalid="ignore"):
-        uv = pc[..., :2] / np.where(inside[:, None], z, 1.0)[..., None] * f + k[:2, 2]
+        uv = pc[..., :2] / np.where(inside[:, None], z, 1.0)[..., None] * np.take(focal, ci)[:, None, None]
+    uv += np.take(principal, ci, axis=0)[:, None, :]
     # Shoelace area [px^2]; quads crossing the near plane always count as large.
     u, v = uv[..., 0], uv[..., 1]
     area = 0.5 * np.abs((u[:, 0] - u[:, 2]) * (v[:, 1] - v[:, 3]) - (u[:, 1] - u[:, 3]) * (v[:, 0] - v[:, 2]))
-    emissive = np.take(quads.emissive, sel)
-    keep = (area >= 0.5) | ~inside | emissive
-    if not keep.all():
-        sel, pc, uv, inside, emissive = sel[keep], pc[keep], uv[keep], inside[keep], emissive[keep]
-    if not len(sel):
-        return
-    gap = quads.centre - cam_pos
-    gdist = np.einsum("ij,ij->i", gap, gap)
-    order = np.lexsort((np.take(quads.order, sel), -np.take(gdist, np.take(quads.group, sel))))
-    sel, pc, uv, inside, emissive = sel[order], pc[order], uv[order], inside[order], emissive[order]
+    emissive = np.take(quads.emissive, mi)
+    keep = np.flatnonzero((area >= 0.5) | ~inside | emissive)
+    ci, mi, pc, uv, inside, emissive = (np.take(a, keep, axis=0) for a in (ci, mi, pc, uv, inside, emissive))
+    gap = quads.centre[None] - cam_pos[:, None, :]
+    gdist = np.einsum("cgj,cgj->cg", gap, gap)  # squared distance of each group from each camera
+    # Per camera, far to near, and each group's quads in template order.
+    order = np.lexsort((np.take(quads.order, mi), -gdist[ci, np.take(quads.group, mi)], ci))
+    ci, mi, pc, uv, inside, emissive = (np.take(a, order, axis=0) for a in (ci, mi, pc, uv, inside, emissive))
     # Fog by each quad's own distance; lamps shine through it more.
-    mid = (pc[:, 0] + pc[:, 1] + pc[:, 2] + pc[:, 3]) * 0.25
+    mid = pc.mean(axis=1)
     fog = haze(np.sqrt(np.einsum("ij,ij->i", mid, mid)), weather, config)
-    if emissive.any():
-        fog[emissive] *= 0.5
-    colour = np.take(quads.colour, sel, axis=0) * (1 - fog[:, None]) + fog[:, None] * np.asarray(weather.fog_colour)
+    fog[emissive] *= 0.5
+    colour = np.take(quads.colour, mi, axis=0) * (1 - fog[:, None]) + fog[:, None] * np.asarray(weather.fog_colour)
     fixed = np.round(np.clip(uv, -1e6, 1e6) * ONE).astype(np.int32)
+    ends = np.searchsorted(ci, np.arange(n_cams + 1))
+    return [QuadDraws(fixed[a:b], pc[a:b], inside[a:b], colour[a:b], emissive[a:b]) if b > a else None
+            for a, b in zip(ends[:-1], ends[1:], strict=True)]  # fmt: skip
+
+
+def paint_quads(image: np.ndarray, draws: QuadDraws, cam: CameraConfig, weather: Weather,
+                config: RenderConfig) -> None:  # fmt: skip
+    """Paint one camera's quads in order, clipping those that cross the near plane; lamps glow at night."""
+    k = camera_matrix(cam)
     aa = cv2.LINE_AA if config.antialias else cv2.LINE_8
-    glow = weather.night and bool(emissive.any())
+    glow = weather.night and bool(draws.emissive.any())
     halo = np.zeros_like(image) if glow else None
-    for j, (col, ok, lamp) in enumerate(zip(colour.tolist(), inside.tolist(), emissive.tolist(), strict=True)):
+    if glow:  # each lamp's halo: a disc about its centre, a little wider than the lamp [px]
+        centre_px = (draws.fixed.mean(axis=1) / ONE).astype(np.int64).tolist()
+        radius_px = (1.0 + 1.2 * np.ptp(draws.fixed[..., 0], axis=1) / ONE).astype(np.int64).tolist()
+    rows = zip(draws.colour.tolist(), draws.inside.tolist(), draws.emissive.tolist(), strict=True)
+    for j, (col, ok, lamp) in enumerate(rows):
         if ok:
-            poly = fixed[j]
+            poly = draws.fixed[j]
         else:
-            clipped = _clip_near(pc[j], config.near)
+            clipped = _clip_near(draws.camera[j], config.near)
             if len(clipped) < 3:
                 continue
             proj = clipped @ k.T
             poly = np.round(np.clip(proj[:, :2] / proj[:, 2:], -1e6, 1e6) * ONE).astype(np.int32)
         cv2.fillConvexPoly(image, poly, col, aa, SHIFT)
         if glow and lamp:
-            cu, cv_ = poly.mean(axis=0) / ONE
-            r = 1.0 + 1.2 * float(np.ptp(poly[:, 0])) / ONE
-            cv2.circle(halo, (int(cu), int(cv_)), int(r), [0.25 * c for c in col], -1, cv2.LINE_AA)
+            if ok:
+                at, r = tuple(centre_px[j]), radius_px[j]
+            else:
+                at, r = tuple((poly.mean(axis=0) / ONE).astype(int).tolist()), int(1.0 + 1.2 * np.ptp(poly[:, 0]) / ONE)
+            cv2.circle(halo, at, r, [0.25 * c for c in col], -1, cv2.LINE_AA)
     if glow:
         cv2.add(image, halo, dst=image)

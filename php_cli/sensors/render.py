@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from php_cli.sensors.background import render_background
-from php_cli.sensors.boxes import draw_quads, scene_quads
+from php_cli.sensors.boxes import paint_quads, project_quads, scene_quads
 from php_cli.sensors.camera import CameraRig
 from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.ground import rasterise_ground
@@ -37,11 +37,12 @@ def render_views(
     """Render every camera of ``rig``: ``{name: (H, W, 3) uint8 RGB}``, in rig order."""
     config = config or RenderConfig()
     ground = rasterise_ground(scene, weather, config)
-    quads = scene_quads(scene, weather, config)
+    quads = project_quads(scene_quads(scene, weather, config), scene.ego_pose, tuple(rig), weather, config)
     views = {}
-    for cam in rig:
+    for cam, draws in zip(rig, quads, strict=True):
         image = render_background(ground, scene.ego_pose, cam, weather, config)
-        draw_quads(image, quads, scene.ego_pose, cam, weather, config)
+        if draws is not None:
+            paint_quads(image, draws, cam, weather, config)
         if weather.rain > 0:
             layer = _rain_bank(cam.width, cam.height, weather.rain)
             cv2.add(image, _window(layer, cam.width, cam.height, rng), dst=image)
