@@ -1,9 +1,10 @@
 """Where raw-data generation spends its time, on one process.
 
-    python benchmarks/gen_data.py                       # 4 episodes x 20 frames, 224x224
+    python benchmarks/gen_data.py                       # php gen-data's default: 9 episodes x 20 frames, 224x224
     python benchmarks/gen_data.py --towns city --episodes 2 --frames 40
 
-Generates episodes with ``php_cli.gen.episode.generate_episode`` (the code ``php
+By default the work plan is ``php gen-data``'s own default (every training town, one
+episode each, 20 frames, all 13 weathers). Generates episodes with ``php_cli.gen.episode.generate_episode`` (the code ``php
 gen-data`` runs), writes them with ``DatasetWriter`` to a temporary folder and prints:
 frames per second of the whole generation; per recorded frame the time of simulating
 the physics steps between two frames (plus the scene-state snapshot), of rendering
@@ -25,13 +26,15 @@ from php_cli.gen.episode import generate_episode, work_plan
 from php_cli.gen.run import KEY_FIELDS, RunOptions, dataset_info
 from php_cli.gen.schema import RAW_FRAME_SCHEMA
 from php_cli.sensors.weather import WEATHERS
+from php_cli.world.towns import train_towns
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--towns", default="figure8,suburb", help="comma-separated towns")
-    parser.add_argument("--episodes", type=int, default=4)
-    parser.add_argument("--frames", type=int, default=20)
+    defaults = GenConfig()
+    parser.add_argument("--towns", default=",".join(train_towns()), help="comma-separated towns [all training towns]")
+    parser.add_argument("--episodes", type=int, default=defaults.episodes)
+    parser.add_argument("--frames", type=int, default=defaults.frames)
     parser.add_argument("--image-size", default="224")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()

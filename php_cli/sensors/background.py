@@ -39,28 +39,31 @@ def sky_colour(elevation: np.ndarray, weather: Weather) -> np.ndarray:
     return (1 - t)[..., None] * np.asarray(weather.sky_horizon) + t[..., None] * np.asarray(weather.sky_top)
 
 
+BEAM_TINT = (1.0, 0.95, 0.82)  # the headlights' colour
+REAR_TINT = (1.0, 0.1, 0.08)  # the tail lights' glow on the ground behind
+
+
 def headlight(xy_ego: np.ndarray, weather: Weather) -> np.ndarray:
     """RGB light factor (..., 3) the ego's own lamps cast at ego-frame ground points (night only)."""
     xy = np.asarray(xy_ego, dtype=float)
     if not weather.night or weather.headlights <= 0:
         return np.zeros((*xy.shape[:-1], 3))
-    return weather.headlights * _headlight_pattern(xy)
+    beam, rear = _lamp_light(xy)
+    return weather.headlights * (0.9 * beam[..., None] * np.array(BEAM_TINT) + 0.12 * rear[..., None] * np.array(REAR_TINT))
 
 
-def _headlight_pattern(xy: np.ndarray) -> np.ndarray:
-    """The lamps' light (..., 3) at ego-frame ground points, per unit of ``Weather.headlights``
-    (in the points' float dtype)."""
+def _lamp_light(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The headlight beam and the tail-light glow (...,) at ego-frame ground points, in their float dtype."""
     fx = xy[..., 0] - FRONT_BUMPER
     beam = np.zeros(xy.shape[:-1], xy.dtype)
     for lamp_y in (-0.7, 0.7):
         angle = np.arctan2(xy[..., 1] - lamp_y, np.maximum(fx, 1e-3))
         beam += np.exp(-((angle / 0.32) ** 2))
-    d = np.hypot(fx, xy[..., 1])
+    d = np.sqrt(fx * fx + xy[..., 1] * xy[..., 1])
     beam *= (fx > 0) * np.clip(fx / 3.0, 0.0, 1.0) / (1.0 + (d / 14.0) ** 2)
     behind = -xy[..., 0] - FRONT_BUMPER
     rear = np.exp(-(np.maximum(behind, 0.0) ** 2 + xy[..., 1] ** 2) / 4.0) * (behind > -0.5)
-    tint = lambda *rgb: np.array(rgb, xy.dtype)  # noqa: E731
-    return 0.9 * beam[..., None] * tint(1.0, 0.95, 0.82) + 0.12 * rear[..., None] * tint(1.0, 0.1, 0.08)
+    return beam, rear
 
 
 @dataclass(frozen=True)
@@ -119,9 +122,10 @@ def _camera_geometry(cam: CameraConfig, config: RenderConfig) -> _CameraGeometry
 
 @lru_cache(maxsize=16)
 def _camera_headlights(cam: CameraConfig, config: RenderConfig) -> tuple[np.ndarray, ...]:
-    """Per channel, the (H, W) float32 headlight pattern on the ground the camera sees (see ``headlight``)."""
-    pattern = _headlight_pattern(_camera_geometry(cam, config).hit).astype(np.float32)
-    return tuple(np.ascontiguousarray(pattern[..., c]) for c in range(3))
+    """Per channel, the (H, W) float32 light of the ego's lamps on the ground the camera sees,
+    per unit of ``Weather.headlights`` (see :func:`headlight`)."""
+    beam, rear = _lamp_light(_camera_geometry(cam, config).hit)
+    return tuple(np.float32(0.9 * b) * beam + np.float32(0.12 * r) * rear for b, r in zip(BEAM_TINT, REAR_TINT, strict=True))
 
 
 @lru_cache(maxsize=64)

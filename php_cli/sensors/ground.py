@@ -254,7 +254,7 @@ def _build_lane_shapes(lanes, offsets: np.ndarray, keep: np.ndarray, config: Ren
     order = np.argsort(lane_of_dash, kind="stable")
     dashes = np.take(dashes, order, axis=0)
     o, junction = off.tolist(), junction.tolist()
-    ids = lanes.ids[keep].tolist()
+    puddles = _puddles(left, right, off, lanes.ids[keep])
     shapes = []
     for i in range(count):
         a, b = o[i], o[i + 1]
@@ -270,34 +270,52 @@ def _build_lane_shapes(lanes, offsets: np.ndarray, keep: np.ndarray, config: Ren
                 white=right[a:b] if solid_r[i] else None,
                 yellow=left[a:b] if solid_l[i] else None,
                 dashes=dashes[dash_split[i] : dash_split[i + 1]],
-                puddles=_puddles(left[o[i] : o[i + 1]], right[o[i] : o[i + 1]], ids[i]),
+                puddles=puddles[i],
             )
         )
     return shapes
 
 
-def _puddles(left: np.ndarray, right: np.ndarray, lane_id: int) -> np.ndarray:
-    """Flat puddle polygons scattered on a lane, the same for the lane every time."""
+def _puddles(left: np.ndarray, right: np.ndarray, offsets: np.ndarray, ids: np.ndarray) -> list[np.ndarray]:
+    """Flat puddle polygons (Q_i, PUDDLE_VERTICES, 2) scattered on each of the ragged lanes
+    ``offsets[i]:offsets[i+1]``, the same for a lane every time: its draws come from its own
+    generator (one call per lane), the geometry is vectorised over all lanes."""
+    n_lanes = len(offsets) - 1
     centre = (left + right) / 2
     d = np.diff(centre, axis=0)
     seg = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
+    seg[offsets[1:-1] - 1] = 0.0  # no length across a lane boundary
     cum = np.concatenate([[0.0], np.cumsum(seg)])
-    count = int(cum[-1] / PUDDLE_SPACING)
-    if count < 1:
-        return np.zeros((0, PUDDLE_VERTICES, 2))
-    rng = np.random.default_rng([lane_id & 0xFFFFFFFF, len(left), 90210])
-    s = np.sort(rng.uniform(1.0, cum[-1] - 1.0, count))
-    at = np.stack([np.interp(s, cum, centre[:, 0]), np.interp(s, cum, centre[:, 1])], axis=-1)
-    j = np.clip(np.searchsorted(cum, s) - 1, 0, len(d) - 1)
-    along = d[j] / np.maximum(seg[j], 1e-9)[:, None]
+    base = np.take(cum, offsets[:-1])
+    length = np.take(cum, offsets[1:] - 1) - base
+    count = (length / PUDDLE_SPACING).astype(np.int64)
+    if not count.any():
+        return [np.zeros((0, PUDDLE_VERTICES, 2))] * n_lanes
+    n_points = np.diff(offsets).tolist()
+    u = np.concatenate(
+        [np.random.default_rng([i & 0xFFFFFFFF, p, 90210]).uniform(0.0, 1.0, (5, k))
+         for i, p, k in zip(ids.tolist(), n_points, count.tolist(), strict=True) if k],  # fmt: skip
+        axis=1,
+    )
+    lane = np.repeat(np.arange(n_lanes), count)
+    s = 1.0 + u[0] * (np.take(length, lane) - 2.0)  # arc length along the lane [m]
+    # Each lane on its own stretch of one monotonic axis, so one interp serves all.
+    gap = 1e6
+    axis = cum - np.repeat(base - np.arange(n_lanes) * gap, np.diff(offsets))
+    q = s + lane * gap
+    at = np.stack([np.interp(q, axis, centre[:, 0]), np.interp(q, axis, centre[:, 1])], axis=-1)
+    j = np.clip(np.searchsorted(axis, q) - 1, np.take(offsets, lane), np.take(offsets, lane + 1) - 2)
+    along = np.take(d, j, axis=0) / np.maximum(np.take(seg, j), 1e-9)[:, None]
     across = np.stack([-along[:, 1], along[:, 0]], axis=-1)
-    half_width = np.sqrt(np.sum((left[j] - right[j]) ** 2, axis=1)) / 2
-    at = at + across * (rng.uniform(-1, 1, count) * np.maximum(half_width - 0.8, 0.0))[:, None]
-    a, b = rng.uniform(0.5, 1.8, count), rng.uniform(0.3, 0.9, count)  # semi-axes [m]
+    edge = np.take(left, j, axis=0) - np.take(right, j, axis=0)
+    half_width = np.sqrt(np.sum(edge**2, axis=1)) / 2
+    at = at + across * ((2.0 * u[1] - 1.0) * np.maximum(half_width - 0.8, 0.0))[:, None]
+    a, b = 0.5 + 1.3 * u[2], 0.3 + 0.6 * u[3]  # semi-axes [m]
     t = np.linspace(0, 2 * np.pi, PUDDLE_VERTICES, endpoint=False)
-    wobble = 1.0 + 0.18 * np.sin(3 * t[None] + rng.uniform(0, 6.3, count)[:, None])
-    u, v = a[:, None] * np.cos(t) * wobble, b[:, None] * np.sin(t) * wobble
-    return at[:, None, :] + u[..., None] * along[:, None, :] + v[..., None] * across[:, None, :]
+    wobble = 1.0 + 0.18 * np.sin(3 * t[None] + 6.3 * u[4][:, None])
+    pu, pv = a[:, None] * np.cos(t) * wobble, b[:, None] * np.sin(t) * wobble
+    polys = at[:, None, :] + pu[..., None] * along[:, None, :] + pv[..., None] * across[:, None, :]
+    return np.split(polys, np.cumsum(count)[:-1])
 
 
 _ASSEMBLED: dict[tuple, tuple] = {}  # the lane part of GroundShapes for a recent lane set
@@ -412,16 +430,17 @@ def _shadows(scene: SceneState, weather: Weather, config: RenderConfig) -> tuple
 
 @lru_cache(maxsize=1)
 def _blotches() -> np.ndarray:
-    """Periodic (256, 256) unit-variance noise of blotches ~12, 3 and 0.75 m across (one tile period)."""
+    """Periodic (256, 256) unit-variance noise of blotches ~12, 3 and 0.75 m across (one tile period):
+    white noise blurred at three scales, each blur wrapping around the tile's edges."""
     rng = np.random.default_rng(1234)  # fixed: the ground looks the same in every run
     n = 256
-    f2 = np.fft.fftfreq(n)[:, None] ** 2 + np.fft.rfftfreq(n)[None, :] ** 2
     noise = np.zeros((n, n), np.float32)
-    for scale, amp in ((0.02, 1.0), (0.08, 0.5), (0.3, 0.35)):  # real FFTs in float32: a few ms, once per process
-        spectrum = np.fft.rfft2(rng.standard_normal((n, n), dtype=np.float32)) * np.exp(-f2 / (2 * scale**2))
-        layer = np.fft.irfft2(spectrum.astype(np.complex64), s=(n, n))
+    for sigma, amp in ((8.0, 1.0), (2.0, 0.5), (0.53, 0.35)):  # [texels of the 256 tile]
+        pad = int(np.ceil(4 * sigma))
+        white = cv2.copyMakeBorder(rng.standard_normal((n, n), dtype=np.float32), pad, pad, pad, pad, cv2.BORDER_WRAP)
+        layer = cv2.GaussianBlur(white, (0, 0), sigma)[pad:-pad, pad:-pad]
         noise += amp * layer / layer.std()
-    return (noise / noise.std()).astype(np.float32)
+    return noise / noise.std()
 
 
 @lru_cache(maxsize=4)
@@ -431,13 +450,16 @@ def _blotch_tile(tile: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=12)  # two textures x the presets' six wetness levels
-def _background_tile(resolution: float, colour: tuple[float, float, float]) -> np.ndarray:
-    """One period (tile, tile, 3) uint8 of the ground albedo with its faint world-anchored blotches."""
+def _background_tile(resolution: float, colour: tuple[float, float, float], size: int) -> np.ndarray:
+    """The ground albedo with its faint world-anchored blotches (uint8), as many whole periods as
+    make it at least ``size`` texels square, so a window of ``size`` needs at most four copies."""
     tile = round(TILE_PERIOD / resolution)
     noise = _blotch_tile(tile)
     tint = (1.0, 0.9, 1.3)  # drier patches go yellow-brown, damper ones darker green
     # colour * (1 + 0.07 * noise * tint), rounded and saturated to uint8, one channel at a time
-    return cv2.merge([cv2.convertScaleAbs(noise, alpha=0.07 * c * k, beta=c) for c, k in zip(colour, tint, strict=True)])
+    one = cv2.merge([cv2.convertScaleAbs(noise, alpha=0.07 * c * k, beta=c) for c, k in zip(colour, tint, strict=True)])
+    reps = -(-size // tile)
+    return np.tile(one, (reps, reps, 1)) if reps > 1 else one
 
 
 _FAR: dict[tuple, GroundTexture] = {}  # recent coarse textures by static content and cell
@@ -476,7 +498,7 @@ def rasterise(shapes: GroundShapes, lo: np.ndarray, span: float, weather: Weathe
     size = int(math.ceil(span / res)) + 1
     origin = corner * res
     lo, hi = origin, origin + size * res
-    image = periodic_window(_background_tile(res, wet(GRASS, weather, 0.3)), (int(corner[1]), int(corner[0])),
+    image = periodic_window(_background_tile(res, wet(GRASS, weather, 0.3), size), (int(corner[1]), int(corner[0])),
                             (size, size))  # fmt: skip
     scale = np.array([ONE / res, ONE / res])
     shift = -(origin / res + 0.5) * ONE
