@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from php_cli.sensors.background import haze, headlight
-from php_cli.sensors.camera import CameraConfig, camera_from_world, camera_matrix, ego_from_world
+from php_cli.sensors.camera import CameraConfig, camera_matrix, ego_from_world
 from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.ground import ONE, SHIFT
 from php_cli.sensors.weather import Weather
@@ -325,6 +325,22 @@ class QuadDraws:
     emissive: np.ndarray  # (N,) bool
 
 
+@dataclass(frozen=True)
+class _RigArrays:
+    """A camera tuple's constants stacked for :func:`project_quads`."""
+
+    extrinsics: np.ndarray  # (C, 4, 4) ego -> camera
+    planes: np.ndarray  # (C, 4, 3) frustum side planes (see _frustum)
+    focal: np.ndarray  # (C,) [px]
+    principal: np.ndarray  # (C, 2) principal point [px]
+
+
+@lru_cache(maxsize=16)
+def _rig_arrays(cams: tuple[CameraConfig, ...]) -> _RigArrays:
+    return _RigArrays(np.stack([cam.extrinsics() for cam in cams]), np.stack([_frustum(cam) for cam in cams]),
+                      np.array([cam.focal for cam in cams]), np.stack([camera_matrix(cam)[:2, 2] for cam in cams]))  # fmt: skip
+
+
 def project_quads(quads: Quads, ego_pose: np.ndarray, cams: tuple[CameraConfig, ...], weather: Weather,
                   config: RenderConfig) -> list[QuadDraws | None]:  # fmt: skip
     """What each camera paints of the quads, far to near (None: nothing), all cameras at once.
@@ -338,10 +354,11 @@ def project_quads(quads: Quads, ego_pose: np.ndarray, cams: tuple[CameraConfig, 
     n_cams = len(cams)
     if not len(quads):
         return [None] * n_cams
-    m = np.stack([camera_from_world(ego_pose, cam) for cam in cams])
+    rig = _rig_arrays(cams)
+    m = rig.extrinsics @ ego_from_world(ego_pose)  # (C, 4, 4) world -> each camera
     rot, trans = m[:, :3, :3], m[:, :3, 3]  # (C, 3, 3), (C, 3)
     cam_pos = -np.einsum("cji,cj->ci", rot, trans)  # -R^T t: each camera's centre in the world [m]
-    planes = np.stack([_frustum(cam) for cam in cams])  # (C, 4, 3)
+    planes = rig.planes
     gc = np.einsum("gk,cjk->cgj", quads.centre, rot) + trans[:, None, :]  # group centres, camera frames
     out = (np.einsum("cgj,cpj->cgp", gc, planes) > quads.radius[None, :, None]).any(axis=2)
     out |= gc[..., 2] < config.near - quads.radius
@@ -354,11 +371,9 @@ def project_quads(quads: Quads, ego_pose: np.ndarray, cams: tuple[CameraConfig, 
     pc += np.take(trans, ci, axis=0)[:, None, :]  # (N, 4, 3) camera frame
     z = pc[..., 2]
     inside = z.min(axis=1) >= config.near
-    focal = np.array([cam.focal for cam in cams])
-    principal = np.stack([camera_matrix(cam)[:2, 2] for cam in cams])
     with np.errstate(divide="ignore", invalid="ignore"):
-        uv = pc[..., :2] / np.where(inside[:, None], z, 1.0)[..., None] * np.take(focal, ci)[:, None, None]
-    uv += np.take(principal, ci, axis=0)[:, None, :]
+        uv = pc[..., :2] / np.where(inside[:, None], z, 1.0)[..., None] * np.take(rig.focal, ci)[:, None, None]
+    uv += np.take(rig.principal, ci, axis=0)[:, None, :]
     # Shoelace area [px^2]; quads crossing the near plane always count as large.
     u, v = uv[..., 0], uv[..., 1]
     area = 0.5 * np.abs((u[:, 0] - u[:, 2]) * (v[:, 1] - v[:, 3]) - (u[:, 1] - u[:, 3]) * (v[:, 0] - v[:, 2]))

@@ -1,7 +1,7 @@
 """Windows of periodic images: a window at any offset into an image that repeats with its own size.
 
-The ground's blotch texture and the sensor-noise bank are stored as one period each;
-a frame takes a window at some offset, which covers at most a few copies of the period.
+The ground's blotch texture is stored as whole periods; a frame's ground texture is a
+window of it at the frame's offset, which covers at most a few copies of what is stored.
 """
 
 from __future__ import annotations

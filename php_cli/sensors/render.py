@@ -4,8 +4,7 @@ Per frame the ground is rasterised once (:mod:`php_cli.sensors.ground`) and the 
 things are turned into lit quads once (:mod:`php_cli.sensors.boxes`); per camera the
 ground is warped in, the quads painted far to near, then rain and sensor noise added.
 Rain and noise come from banks generated once and sampled at random offsets drawn from
-``rng`` (the noise bank is one period, windowed as if repeated), which keeps them cheap
-and the output a pure function of the inputs and the seed.
+``rng``, which keeps them cheap and the output a pure function of the inputs and the seed.
 """
 
 from __future__ import annotations
@@ -20,7 +19,6 @@ from php_cli.sensors.boxes import paint_quads, project_quads, scene_quads
 from php_cli.sensors.camera import CameraRig
 from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.ground import rasterise_ground
-from php_cli.sensors.periodic import periodic_blocks
 from php_cli.sensors.weather import Weather
 from php_cli.world.scene import SceneState
 
@@ -48,10 +46,10 @@ def render_views(
             cv2.add(image, _window(layer, cam.width, cam.height, rng), dst=image)
         if weather.noise_sigma > 0:
             up, down = _noise_bank(cam.width, cam.height, weather.noise_sigma)
-            offset = (int(rng.integers(0, cam.height)), int(rng.integers(0, cam.width)))
-            for dst, src in periodic_blocks(offset, (cam.height, cam.width), up.shape[:2]):
-                cv2.add(image[dst], up[src], dst=image[dst])
-                cv2.subtract(image[dst], down[src], dst=image[dst])
+            oy, ox = rng.integers(0, cam.height), rng.integers(0, cam.width)
+            window = np.s_[oy : oy + cam.height, ox : ox + cam.width]
+            cv2.add(image, up[window], dst=image)
+            cv2.subtract(image, down[window], dst=image)
         views[cam.name] = image
     return views
 
@@ -64,11 +62,11 @@ def _window(bank: np.ndarray, width: int, height: int, rng: np.random.Generator)
 
 @lru_cache(maxsize=16)
 def _noise_bank(width: int, height: int, sigma: float) -> tuple[np.ndarray, np.ndarray]:
-    """One period (H, W, 3) of Gaussian sensor noise [DN], split into its positive and negative parts
-    (uint8 each), to be windowed at a random offset as if repeated. Two saturating uint8
-    operations cost a tenth of one mixed-type addition."""
+    """Gaussian sensor noise [DN] split into its positive and negative parts (uint8 each): one
+    (H, W, 3) period of it repeated to (2H, 2W, 3), so any window is one slice. Two saturating
+    uint8 operations cost a tenth of one mixed-type addition."""
     up, down = _unit_noise(width, height)
-    return cv2.convertScaleAbs(up, alpha=sigma), cv2.convertScaleAbs(down, alpha=sigma)
+    return tuple(np.tile(cv2.convertScaleAbs(part, alpha=sigma), (2, 2, 1)) for part in (up, down))
 
 
 @lru_cache(maxsize=4)
