@@ -29,7 +29,7 @@ from php_cli.gen.config import GenConfig
 from php_cli.gen.schema import frames_table
 from php_cli.sensors.camera import CAMERA_NAMES, CameraRig
 from php_cli.sensors.imu import gps_readings, imu_readings
-from php_cli.sensors.render import render_views
+from php_cli.sensors.render import opencv_threads, render_views
 from php_cli.sensors.weather import get_weather
 from php_cli.world.scene import SceneState
 from php_cli.world.sim import Episode, EpisodeConfig
@@ -207,19 +207,20 @@ def render_and_encode(
         else (".png", [cv2.IMWRITE_PNG_COMPRESSION, 3])
     )
     out: dict[str, list[bytes]] = {name: [] for name in CAMERA_NAMES}
-    for k, scene in enumerate(scenes):
-        t0 = time.perf_counter()
-        views = render_views(scene, rig, weather, rng, cfg.render)
-        t1 = time.perf_counter()
-        if k == 0:
-            # The first frame of an episode fills the renderer's caches (weather maps, the
-            # lanes' shapes, ground cells): kept apart so benchmarks can show it.
-            timings["render_first"] += t1 - t0
-        for name in CAMERA_NAMES:
-            ok, buf = cv2.imencode(ext, cv2.cvtColor(views[name], cv2.COLOR_RGB2BGR), params)
-            if not ok:
-                raise RuntimeError(f"cannot encode the {name} image as {cfg.image_format}")
-            out[name].append(buf.tobytes())
-        timings["render"] += t1 - t0
-        timings["encode"] += time.perf_counter() - t1
+    with opencv_threads(1):  # faster for views this small, and fair to the other worker processes
+        for k, scene in enumerate(scenes):
+            t0 = time.perf_counter()
+            views = render_views(scene, rig, weather, rng, cfg.render)
+            t1 = time.perf_counter()
+            if k == 0:
+                # The first frame of an episode fills the renderer's caches (weather maps, the
+                # lanes' shapes, ground cells): kept apart so benchmarks can show it.
+                timings["render_first"] += t1 - t0
+            for name in CAMERA_NAMES:
+                ok, buf = cv2.imencode(ext, cv2.cvtColor(views[name], cv2.COLOR_RGB2BGR), params)
+                if not ok:
+                    raise RuntimeError(f"cannot encode the {name} image as {cfg.image_format}")
+                out[name].append(buf.tobytes())
+            timings["render"] += t1 - t0
+            timings["encode"] += time.perf_counter() - t1
     return out

@@ -9,6 +9,8 @@ Rain and noise come from banks generated once and sampled at random offsets draw
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from functools import lru_cache
 
 import cv2
@@ -22,7 +24,24 @@ from php_cli.sensors.ground import rasterise_ground
 from php_cli.sensors.weather import Weather
 from php_cli.world.scene import SceneState
 
-__all__ = ["RenderConfig", "compose_views", "render_views"]
+__all__ = ["RenderConfig", "compose_views", "opencv_threads", "render_views"]
+
+
+@contextmanager
+def opencv_threads(count: int) -> Iterator[None]:
+    """Run the body with OpenCV's thread pool at ``count`` threads (process-wide), then restore it.
+
+    The renderer's OpenCV calls are small (a 224x224 view is a few hundred microseconds of
+    work): handing them to a pool costs more than it saves (``benchmarks/gen_data.py`` ran
+    about 10 % faster on one thread than on two here), and a run with one worker process
+    per core must not have each process's pool compete for every core.
+    """
+    previous = cv2.getNumThreads()
+    cv2.setNumThreads(count)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(previous)
 
 
 def render_views(

@@ -264,3 +264,14 @@ def test_caches_do_not_change_the_images():
     cold = render(scenes[2], get_weather("WetSunset"))["front"]
     np.testing.assert_array_equal(warm[0], warm[2])
     np.testing.assert_array_equal(warm[0], cold)
+
+
+def test_opencv_threads_sets_and_restores_the_pool():
+    import cv2
+
+    from php_cli.sensors.render import opencv_threads
+
+    before = cv2.getNumThreads()
+    with opencv_threads(1):
+        assert cv2.getNumThreads() == 1
+    assert cv2.getNumThreads() == before
