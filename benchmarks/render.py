@@ -3,7 +3,7 @@
     python benchmarks/render.py                      # synthetic crossroads, all 13 weathers, 60 frames each
     python benchmarks/render.py --frames 200 --weathers ClearNoon ClearNight
     python benchmarks/render.py --town suburb        # also scenes recorded from an episode in a town
-    python benchmarks/render.py --threads 1          # OpenCV on one thread (one per worker process)
+    python benchmarks/render.py --threads 2          # OpenCV on two threads (gen-data renders on one)
     python benchmarks/render.py --frames 0 --sample docs/img/cameras_sample.png   # just the sample image
 
 The synthetic scene is a signalised crossroads of two-way roads (48 lanes, 15 cars, 3
@@ -139,7 +139,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=60, help="frames per weather")
     parser.add_argument("--weathers", nargs="+", default=list(WEATHERS), choices=list(WEATHERS))
     parser.add_argument("--town", default=None, help="also time scenes recorded in this town")
-    parser.add_argument("--threads", type=int, default=None, help="OpenCV threads (default: its own choice)")
+    parser.add_argument("--threads", type=int, default=1, help="OpenCV threads (default 1, as php gen-data renders)")
     parser.add_argument("--sample", default=None, help="write the four views under three weathers to this PNG")
     args = parser.parse_args()
     if args.sample:
@@ -147,8 +147,7 @@ def main() -> None:
         print(f"wrote {args.sample}")
     if args.frames <= 0:
         return
-    if args.threads is not None:
-        cv2.setNumThreads(args.threads)
+    cv2.setNumThreads(args.threads)
     print(f"OpenCV {cv2.__version__}, {cv2.getNumThreads()} threads, {os.cpu_count()} CPUs")
 
     scenes = moving_crossroads(args.frames)
