@@ -96,6 +96,20 @@ _LANES = [
     ("lanes.line_right", "line_right", np.int8, ()),
 ]
 _POLYLINES = [("lanes.centre", "centre"), ("lanes.left", "left"), ("lanes.right", "right")]
+# numpy dtype and per-value shape of each column's innermost values
+_LAYOUT: dict[str, tuple[type, tuple[int, ...]]] = {
+    "ego_pose": (np.float64, (3,)),
+    "ego_speed": (np.float64, ()),
+    "ego_size": (np.float64, (2,)),
+    "ego_lane": (np.int32, ()),
+    "signal": (np.int8, ()),
+    "target_point": (np.float32, (2,)),
+    "route_lanes": (np.int32, ()),
+    "plan_path": (np.float32, (2,)),
+    **{name: (np.float32, (2,)) for name, _ in _POLYLINES},
+    **{name: (dtype, shape) for name, _, dtype, shape in _AGENTS + _LIGHTS + _LANES},
+    "crosswalks.corners": (np.float32, (4, 2)),
+}
 
 
 # -- encoding -------------------------------------------------------------------------
@@ -279,6 +293,36 @@ def scenes_from_columns(columns: Mapping[str, pa.Array | pa.ChunkedArray] | pa.T
             )
         )
     return scenes
+
+
+def frame_arrays(
+    columns: Mapping[str, pa.Array | pa.ChunkedArray] | pa.Table, names: Sequence[str]
+) -> dict[str, tuple[list[np.ndarray], np.ndarray]]:
+    """Some ``scene.*`` columns of a run of frames as flat numpy arrays, no ``SceneState`` built.
+
+    The fast path for readers that work on many frames at once (the labeller).
+
+    :param names: column names without the ``scene.`` prefix (``"lanes.centre"``)
+    :return: per name ``(offsets, values)``: ``offsets`` has one int64 array per list
+        level, each from 0 (a lane polyline column: frame -> lane ``(F+1,)``, then lane ->
+        point ``(L+1,)``; a per-frame column: none), and ``values`` the innermost values,
+        ``(N, *shape)`` in the dtype the column stores
+    """
+    if isinstance(columns, pa.Table):
+        columns = {name: columns.column(name) for name in columns.column_names}
+    out = {}
+    for name in names:
+        if P + name not in columns:
+            raise ValueError(f"scene column missing: {P + name!r}")
+        arr = _whole(columns[P + name], P + name)
+        offsets = []
+        while pa.types.is_list(arr.type):
+            o = arr.offsets.to_numpy().astype(np.int64)
+            offsets.append(o - o[0])
+            arr = arr.flatten()  # the values of this (possibly sliced) array's rows only
+        dtype, shape = _LAYOUT[name]
+        out[name] = offsets, _leaf_np(arr, dtype, shape)
+    return out
 
 
 def scene_from_row(row: Mapping[str, Any]) -> SceneState:

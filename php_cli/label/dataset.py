@@ -50,13 +50,15 @@ from php_cli.dataset.format import (
     sidecar_path,
 )
 from php_cli.dataset.reader import Dataset, validate
-from php_cli.dataset.scene_codec import RAW_SCENE_FIELDS, scenes_from_columns
+from php_cli.dataset.scene_codec import RAW_SCENE_FIELDS
 from php_cli.dataset.writer import MAX_SHARD_BYTES, DatasetWriter
 from php_cli.label.columns import PREFIX, label_schema, labels_to_columns
 from php_cli.label.config import LabelConfig
-from php_cli.label.double_edge import label_batch
+from php_cli.label.double_edge import label_frames
+from php_cli.label.frames import LABEL_SCENE_COLUMNS, SceneFrames
 
 SCENE_COLUMNS = tuple(f.name for f in RAW_SCENE_FIELDS)
+LABEL_COLUMNS = tuple("scene." + name for name in LABEL_SCENE_COLUMNS)  # what labelling reads of a raw episode
 RUN_MARKER = "meta/label_run.json"  # inside the partial folder: what the unfinished run was labelling
 
 Progress = Callable[[int], None]  # called with the number of frames just finished
@@ -167,8 +169,8 @@ def label_episode(
     if key not in _OPEN:
         _OPEN.clear()
         _OPEN[key] = Dataset(raw_root)
-    table = _OPEN[key].episode(episode_index, columns=SCENE_COLUMNS)
-    return label_batch(scenes_from_columns(table), LabelConfig.from_dict(cfg))
+    table = _OPEN[key].episode(episode_index, columns=LABEL_COLUMNS)
+    return label_frames(SceneFrames.from_columns(table), LabelConfig.from_dict(cfg))
 
 
 def _labelled(

@@ -40,6 +40,22 @@ def clip_to_box(p0: np.ndarray, p1: np.ndarray, lo: np.ndarray, hi: np.ndarray) 
     return _clip((p0[..., 0], p0[..., 1]), (p1[..., 0], p1[..., 1]), (lo[..., 0], lo[..., 1]), (hi[..., 0], hi[..., 1]))
 
 
+def _hit(
+    p0: np.ndarray, p1: np.ndarray, centre: np.ndarray, heading: np.ndarray, length: np.ndarray, width: np.ndarray
+) -> np.ndarray:
+    """Whether segments ``p0``-``p1`` (..., 2) intersect oriented boxes; all arguments broadcast together."""
+    c, s = np.cos(heading), np.sin(heading)
+
+    def local(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rx = p[..., 0] - centre[..., 0]
+        ry = p[..., 1] - centre[..., 1]
+        return c * rx + s * ry, c * ry - s * rx
+
+    hl, hw = length / 2, width / 2
+    t0, t1 = _clip(local(p0), local(p1), (-hl, -hw), (hl, hw))
+    return t0 <= t1
+
+
 def segments_hit_boxes(
     p0: np.ndarray,
     p1: np.ndarray,
@@ -58,13 +74,17 @@ def segments_hit_boxes(
     :param width: box widths (A,) [m]
     :return: (M, A) bool
     """
-    c, s = np.cos(heading), np.sin(heading)
+    return _hit(p0[:, None], p1[:, None], centre[None], heading, length, width)
 
-    def local(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        rx = p[:, None, 0] - centre[None, :, 0]  # (M, A)
-        ry = p[:, None, 1] - centre[None, :, 1]
-        return c * rx + s * ry, c * ry - s * rx
 
-    hl, hw = length / 2, width / 2
-    t0, t1 = _clip(local(p0), local(p1), (-hl, -hw), (hl, hw))
-    return t0 <= t1
+def segment_box_pairs_hit(
+    p0: np.ndarray,
+    p1: np.ndarray,
+    centre: np.ndarray,
+    heading: np.ndarray,
+    length: np.ndarray,
+    width: np.ndarray,
+) -> np.ndarray:
+    """Whether segment ``k`` intersects box ``k``, for each pair ``k`` (arguments as in
+    :func:`segments_hit_boxes`, one row per pair: (K, 2) and (K,)); (K,) bool."""
+    return _hit(p0, p1, centre, heading, length, width)
