@@ -32,7 +32,7 @@ import os
 import shutil
 import time
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -169,19 +169,31 @@ def label_episode(
     if key not in _OPEN:
         _OPEN.clear()
         _OPEN[key] = Dataset(raw_root)
-    table = _OPEN[key].episode(episode_index, columns=LABEL_COLUMNS)
-    return label_frames(SceneFrames.from_columns(table), LabelConfig.from_dict(cfg))
+    return label_frames(read_episode(_OPEN[key], episode_index), LabelConfig.from_dict(cfg))
+
+
+def read_episode(raw: Dataset, episode_index: int) -> SceneFrames:
+    """What the labeller needs of one raw episode: its ``LABEL_COLUMNS``, no images."""
+    return SceneFrames.from_columns(raw.episode(episode_index, columns=LABEL_COLUMNS))
 
 
 def _labelled(
-    raw_root: str, indexes: list[int], cfg: dict[str, Any], fingerprint: str, workers: int
+    source: Dataset, indexes: list[int], cfg: dict[str, Any], fingerprint: str, workers: int
 ) -> Iterator[dict[str, np.ndarray]]:
-    """Labels of ``indexes`` in that order, from ``workers`` processes."""
+    """Labels of ``indexes`` in that order, from ``workers`` processes (``source``'s own process for one)."""
     if workers <= 1 or len(indexes) <= 1:
-        for index in indexes:
-            yield label_episode(raw_root, index, cfg, fingerprint)
+        label_cfg = LabelConfig.from_dict(cfg)
+        # The next episode is read (Arrow decodes it without holding the GIL) while this one is labelled.
+        with ThreadPoolExecutor(max_workers=1) as reader:
+            ahead = reader.submit(read_episode, source, indexes[0]) if indexes else None
+            for k in range(len(indexes)):
+                frames = ahead.result()
+                if k + 1 < len(indexes):
+                    ahead = reader.submit(read_episode, source, indexes[k + 1])
+                yield label_frames(frames, label_cfg)
         return
     n = len(indexes)
+    raw_root = str(source.root)
     # spawn: the parent holds Arrow thread pools, which fork does not carry safely.
     pool = ProcessPoolExecutor(max_workers=min(workers, n), mp_context=multiprocessing.get_context("spawn"))
     try:
@@ -359,7 +371,7 @@ def label_dataset(
         done = [i for i in indexes if writer.is_done(source.episode_key(i))]
         todo = sorted(set(indexes) - set(done))
         tick = progress(sum(source.episode_meta(i)["frames"] for i in todo)) if progress else None
-        labels = _labelled(str(source.root), todo, cfg.to_dict(), ref["fingerprint"], workers)
+        labels = _labelled(source, todo, cfg.to_dict(), ref["fingerprint"], workers)
         try:
             for index, batch in zip(todo, labels, strict=True):
                 writer.write_episode(source.episode_key(index), pa.table(labels_to_columns(batch)))

@@ -162,8 +162,8 @@ def test_resume_after_an_abandoned_run(raw, labelled, tmp_path, monkeypatch):
     assert partial.exists() and not out.exists()
 
     calls = []
-    real = label_ds.label_episode
-    monkeypatch.setattr(label_ds, "label_episode", lambda *a: calls.append(a[1]) or real(*a))
+    real = label_ds.read_episode
+    monkeypatch.setattr(label_ds, "read_episode", lambda ds, i: calls.append(i) or real(ds, i))
     summary = label_dataset(raw, out, resume=True, max_shard_bytes=1)
     assert calls == [2]  # only the episode the abandoned run had not finished
     assert summary["frames"] == FRAMES and not partial.exists()
@@ -181,11 +181,12 @@ def test_a_new_run_discards_an_abandoned_one(raw, tmp_path):
     assert not staging_path(out).exists()
 
 
-def test_a_failing_run_leaves_nothing(raw, tmp_path, monkeypatch):
+@pytest.mark.parametrize("part", ["label_frames", "read_episode"])  # the labeller, the reader (a thread)
+def test_a_failing_run_leaves_nothing(raw, tmp_path, monkeypatch, part):
     def boom(*args):
-        raise RuntimeError("labeller broke")
+        raise RuntimeError(f"{part} broke")
 
-    monkeypatch.setattr(label_ds, "label_episode", boom)
+    monkeypatch.setattr(label_ds, part, boom)
     with pytest.raises(RuntimeError):
         label_dataset(raw, tmp_path / "lab")
     assert list(tmp_path.iterdir()) == []
