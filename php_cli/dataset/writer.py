@@ -170,6 +170,7 @@ class DatasetWriter:
         overwrite: bool = False,
         resume: bool = False,
         atomic: bool = False,
+        dictionary: bool = True,
     ) -> None:
         """
         :param root: the dataset folder
@@ -181,6 +182,8 @@ class DatasetWriter:
         :param overwrite: replace a non-empty ``root`` (at finalize)
         :param resume: keep the finished shards already in ``root``
         :param atomic: build in a temporary sibling even when ``root`` is empty
+        :param dictionary: let Parquet dictionary-encode columns (False for data with few repeats, such as
+            labels: writing is then about twice as fast and the files smaller)
         """
         if kind not in KINDS:
             raise ValueError(f"kind must be one of {KINDS}, not {kind!r}")
@@ -194,6 +197,7 @@ class DatasetWriter:
         self.info = to_jsonable(dict(info or {}))
         self.key_fields = tuple(key_fields)
         self.max_shard_bytes = int(max_shard_bytes)
+        self.dictionary = bool(dictionary)
         self._finished: dict[int, list[EpisodeRecord]] = {}
         self._ids: dict[tuple, int] = {}  # identity -> episode_index, every episode written or kept
         self._indexes: set[int] = set()
@@ -313,7 +317,9 @@ class DatasetWriter:
         number = self._next_shard
         self._next_shard += 1
         tmp = temp_name(shard_path(self.work, number))
-        writer = pq.ParquetWriter(tmp, self.schema, compression=COMPRESSION, write_page_checksum=True)
+        writer = pq.ParquetWriter(
+            tmp, self.schema, compression=COMPRESSION, write_page_checksum=True, use_dictionary=self.dictionary
+        )
         self._open = _OpenShard(number, tmp, writer)
 
     def _close_shard(self) -> None:

@@ -362,6 +362,7 @@ def label_dataset(
         key_fields=source.key_fields,
         max_shard_bytes=max_shard_bytes,
         resume=keep,
+        dictionary=False,  # labels hardly repeat
     )
     try:
         if work == partial and not keep:
