@@ -47,7 +47,7 @@ def read_episodes(root: Path) -> pa.Table:
     if not path.is_file():
         raise DatasetError(path, "missing")
     try:
-        table = pq.read_table(path)
+        table = pq.ParquetFile(path).read()  # a quarter of read_table's fixed cost on a file this small
     except (OSError, pa.ArrowException) as e:
         raise DatasetError(path, f"not readable as Parquet ({_problem(e)})") from e
     missing = [c for c in EPISODE_META_COLUMNS if c not in table.column_names]
@@ -215,11 +215,15 @@ def _check_shard(root: Path, shard: int, features: dict[str, dict], ranges: list
         if rows != expected:
             raise DatasetError(path, f"has {rows} rows, {EPISODES_PATH} expects {expected}")
         episode_index, frame_index = [], []
-        columns = None if decode else ["episode_index", "frame_index"]
-        for g in range(pf.num_row_groups):
-            group = pf.read_row_group(g, columns=columns)
-            episode_index.append(group.column("episode_index").to_numpy())
-            frame_index.append(group.column("frame_index").to_numpy())
+        if decode:
+            for g in range(pf.num_row_groups):
+                group = pf.read_row_group(g)
+                episode_index.append(group.column("episode_index").to_numpy())
+                frame_index.append(group.column("frame_index").to_numpy())
+        else:  # the index columns of all row groups in one read
+            index = pf.read(columns=["episode_index", "frame_index"])
+            episode_index.append(index.column("episode_index").to_numpy())
+            frame_index.append(index.column("frame_index").to_numpy())
     except (OSError, ValueError, pa.ArrowException) as e:  # a corrupt footer can fail to decode (ValueError)
         raise DatasetError(path, f"not readable as Parquet, truncated or corrupt ({_problem(e)})") from e
     episode_index = np.concatenate(episode_index) if episode_index else np.zeros(0, np.int64)
