@@ -1,20 +1,22 @@
 """Labelling speed against generation speed, per frame, on the same small raw dataset.
 
-    python benchmarks/label.py                                  # 4 episodes x 30 frames, 224x224
-    python benchmarks/label.py --towns city,suburb --episodes 4 --frames 30 --keep runs/bench
+    python benchmarks/label.py                                  # 3 runs of 4 episodes x 30 frames, 224x224
+    python benchmarks/label.py --towns city,suburb --episodes 8 --frames 60 --repeats 5 --keep runs/bench
 
 Generates a raw dataset with the gen-data library (one process, default image size),
 timing generation in frames/s; labels it with the label library (one process, the raw
-dataset validated first, as ``php label`` does), timing labelling in frames/s; then reads
-every labelled frame back with ``LabelledDataset.frame`` (decoded images and labels).
-Prints the three rates, the labelling/generation ratio (the goal: at least 10) and a
-final JSON line with the same figures.
+dataset validated first, as ``php label`` does), timing labelling in frames/s; does both
+``--repeats`` times (timings on this machine vary by a third from run to run) and then
+reads every labelled frame back with ``LabelledDataset.frame`` (decoded images and
+labels). Prints each run, the median rates, the labelling/generation ratio per run and
+its median (the goal: at least 10) and a final JSON line with the same figures.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -34,46 +36,52 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=30, help="frames per episode")
     parser.add_argument("--image-size", default="224", help="W or WxH [px]")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeats", type=int, default=3, help="generate and label this many times; medians reported")
     parser.add_argument("--keep", type=Path, help="write the datasets here (default: a temporary folder)")
     args = parser.parse_args()
 
+    cfg = GenConfig(
+        towns=[t.strip() for t in args.towns.split(",") if t.strip()],
+        episodes=args.episodes,
+        frames=args.frames,
+        weathers=list(WEATHERS),
+        image_size=parse_image_size(args.image_size),
+        seed=args.seed,
+    )
+    runs = []
     with tempfile.TemporaryDirectory() as tmp:
         root = args.keep or Path(tmp)
-        raw, labelled = root / "raw", root / "labelled"
-        cfg = GenConfig(
-            towns=[t.strip() for t in args.towns.split(",") if t.strip()],
-            episodes=args.episodes,
-            frames=args.frames,
-            weathers=list(WEATHERS),
-            image_size=parse_image_size(args.image_size),
-            seed=args.seed,
-        )
-        t0 = time.perf_counter()
-        gen = generate_dataset(cfg, RunOptions(out=raw, progress=False))
-        gen_s = time.perf_counter() - t0
-        frames = gen["frames"]
-
-        t0 = time.perf_counter()
-        lab = label_dataset(raw, labelled, LabelConfig())
-        label_s = time.perf_counter() - t0
-
+        for r in range(args.repeats):
+            raw, labelled = root / f"raw{r}", root / f"labelled{r}"
+            t0 = time.perf_counter()
+            gen = generate_dataset(cfg, RunOptions(out=raw, progress=False, overwrite=True))
+            gen_s = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            lab = label_dataset(raw, labelled, LabelConfig(), overwrite=True)
+            label_s = time.perf_counter() - t0
+            frames = gen["frames"]
+            runs.append({"gen_fps": frames / gen_s, "label_fps": frames / label_s, "ratio": gen_s / label_s})
+            print(f"run {r + 1}: generation {frames / gen_s:7.1f} frames/s ({gen_s:.2f} s), labelling "
+                  f"{frames / label_s:7.1f} frames/s ({label_s:.2f} s, raw validation included): {gen_s / label_s:5.1f}x",
+                  flush=True)  # fmt: skip
         t0 = time.perf_counter()
         with LabelledDataset(labelled) as ds:
             for i in range(len(ds)):
                 ds.frame(i)
-        read_s = time.perf_counter() - t0
+        read_fps = frames / (time.perf_counter() - t0)
 
-    gen_fps, label_fps, read_fps = frames / gen_s, frames / label_s, frames / read_s
+    med = {k: statistics.median(run[k] for run in runs) for k in ("gen_fps", "label_fps", "ratio")}
     w, h = cfg.image_size
     print(f"raw dataset:  {gen['episodes']} episodes, {frames} frames, {w}x{h}, towns {','.join(cfg.towns)}")
-    print(f"generation:   {gen_fps:8.1f} frames/s  ({gen_s:.2f} s)")
-    print(f"labelling:    {label_fps:8.1f} frames/s  ({label_s:.2f} s, raw validation included)")
+    print(f"generation:   {med['gen_fps']:8.1f} frames/s  (median of {len(runs)} runs)")
+    print(f"labelling:    {med['label_fps']:8.1f} frames/s  (median of {len(runs)} runs, raw validation included)")
     print(f"reading:      {read_fps:8.1f} frames/s  (LabelledDataset.frame: 4 images decoded + labels)")
-    print(f"label / gen:  {label_fps / gen_fps:8.1f}x  (goal: >= 10x)")
+    ratios = ", ".join(f"{run['ratio']:.1f}" for run in runs)
+    print(f"label / gen:  {med['ratio']:8.1f}x  (median; runs {ratios}; goal: >= 10x)")
     print(f"labels:       {lab['mean_lanes_per_frame']:.1f} lanes/frame, plan {lab['plan_fraction']:.3f}, "
           f"occupied {lab['occupied_fraction']:.3f} of valid points")  # fmt: skip
-    report = {"frames": frames, "image_size": [w, h], "gen_fps": round(gen_fps, 2), "label_fps": round(label_fps, 2),
-              "read_fps": round(read_fps, 2), "ratio": round(label_fps / gen_fps, 2)}  # fmt: skip
+    report = {"frames": frames, "image_size": [w, h], **{k: round(v, 2) for k, v in med.items()},
+              "read_fps": round(read_fps, 2), "ratios": [round(run["ratio"], 2) for run in runs]}  # fmt: skip
     print(json.dumps(report))
 
 
