@@ -4,12 +4,14 @@
     python benchmarks/gen_data.py --towns city --episodes 2 --frames 40
 
 By default the work plan is ``php gen-data``'s own default (every training town, one
-episode each, 20 frames, all 13 weathers). Generates episodes with ``php_cli.gen.episode.generate_episode`` (the code ``php
-gen-data`` runs), writes them with ``DatasetWriter`` to a temporary folder and prints:
-frames per second of the whole generation; per recorded frame the time of simulating
-the physics steps between two frames (plus the scene-state snapshot), of rendering
-the four views, of encoding them and of writing; the render-to-simulation ratio and
-the time per view. The last line is a one-line summary.
+episode each, 20 frames, all 13 weathers). Generates episodes with
+``php_cli.gen.episode.generate_episode`` (the code ``php gen-data`` runs), writes them
+with ``DatasetWriter`` to a temporary folder and prints: frames per second of the whole
+generation; per recorded frame the time of simulating (the physics steps between two
+frames, the scene-state snapshot and a share of the episode's setup), of rendering the
+four views (each episode's first frame, which fills the render caches, included), of
+encoding them and of writing; the render-to-simulation ratio and the time per view.
+The last line is a one-line summary.
 """
 
 from __future__ import annotations
@@ -73,26 +75,30 @@ def main() -> None:
     wall = time.perf_counter() - start
 
     per_step = totals["simulate"] / max(steps, 1)
+    stepping = 1e3 * (per_step * cfg.steps_per_frame + totals["scene"] / frames)  # steps and snapshot [ms]
+    setup = 1e3 * totals["setup"] / frames  # each episode's setup, spread over its frames [ms]
     ms = {
-        "simulate": 1e3 * (per_step * cfg.steps_per_frame + totals["scene"] / frames),
+        "simulate": stepping + setup,
         "render": 1e3 * totals["render"] / frames,
         "encode": 1e3 * totals["encode"] / frames,
         "write": 1e3 * (totals["write"] + totals["table"] + totals["sensors"]) / frames,
     }
     views = 4
+    episodes = max(len(work_plan(cfg)), 1)
     print(f"episodes {cfg.episodes}, frames {frames}, physics steps {steps} (dt {cfg.dt} s), "
           f"images {cfg.image_size[0]}x{cfg.image_size[1]} x {views}, {size / frames / 1e3:.1f} kB per frame on disk")  # fmt: skip
     print(f"whole generation: {frames / wall:.2f} frames/s ({wall:.2f} s wall, setup and warm-up/tail steps included)")
     print(f"per physics step: {1e3 * per_step:.2f} ms")
-    print(f"per recorded frame ({cfg.steps_per_frame} physics steps + scene state): "
-          + ", ".join(f"{k} {v:.1f} ms" for k, v in ms.items())
+    print("per recorded frame: " + ", ".join(f"{k} {v:.1f} ms" for k, v in ms.items())
           + " (write: table, IMU/GPS and Parquet)")  # fmt: skip
+    print(f"  simulate = {cfg.steps_per_frame} physics steps and the scene-state snapshot {stepping:.1f} ms + a share of "
+          f"the episode's setup (town, route, traffic; {1e3 * totals['setup'] / episodes:.1f} ms per episode) "
+          f"{setup:.1f} ms")  # fmt: skip
     ratio = ms["render"] / ms["simulate"]
     print(f"render / simulate per recorded frame: {ratio:.2f}; {ms['render'] / views:.2f} ms per view")
-    episodes = max(sum(1 for _ in work_plan(cfg)), 1)
     rest = 1e3 * (totals["render"] - totals["render_first"]) / max(frames - episodes, 1)
-    print(f"of which each episode's first frame (render caches filling): {1e3 * totals['render_first'] / episodes:.1f} ms; "
-          f"later frames: {rest:.1f} ms ({rest / views:.2f} ms per view, {rest / ms['simulate']:.2f}x simulate)")  # fmt: skip
+    print(f"  render = each episode's first frame (render caches filling) {1e3 * totals['render_first'] / episodes:.1f} ms,"
+          f" later frames {rest:.1f} ms ({rest / views:.2f} ms per view, {rest / stepping:.2f}x the steps and snapshot)")  # fmt: skip
     print(f"SUMMARY gen-data: {frames / wall:.1f} frames/s; per frame simulate {ms['simulate']:.1f} ms, "
           f"render {ms['render']:.1f} ms ({ms['render'] / views:.1f} ms/view, {ratio:.2f}x simulate), "
           f"encode {ms['encode']:.1f} ms, write {ms['write']:.1f} ms")  # fmt: skip

@@ -96,11 +96,13 @@ def _stream(unit: WorkUnit, tag: int) -> np.random.Generator:
 def generate_episode(unit: WorkUnit, cfg: GenConfig) -> EpisodeResult:
     """Simulate, sense and tabulate one episode (``RAW_FRAME_SCHEMA`` rows)."""
     timings: dict[str, float] = defaultdict(float)
+    t0 = time.perf_counter()
     ep = Episode(
         get_town(unit.town),
         unit.seed,
         EpisodeConfig(dt=cfg.dt, route_length=cfg.route_length, traffic=cfg.traffic, pedestrians=cfg.pedestrians),
     )
+    timings["setup"] += time.perf_counter() - t0  # town (built once per process), route, traffic
     rec, xy, heading = _simulate(ep, cfg, timings)
     key = {**asdict(unit), "route_length": round(float(ep.route.length), 3), "outcome": ep.reason or "running"}
     if not rec.scenes:
