@@ -1,7 +1,11 @@
 """Labelling speed against generation speed, per frame, on the same small raw dataset.
 
-    python benchmarks/label.py                                  # 3 runs of 4 episodes x 30 frames, 224x224
-    python benchmarks/label.py --towns city,suburb --episodes 8 --frames 60 --repeats 5 --keep runs/bench
+    python benchmarks/label.py                                  # 3 runs of 8 episodes x 60 frames, 224x224
+    python benchmarks/label.py --episodes 4 --frames 30 --repeats 5 --keep runs/bench
+
+The default is 480 frames so that the per-frame rates are measured per frame: a run of
+``php label`` has fixed costs (validating the raw dataset, the meta, fsyncs: some 30 ms)
+that would be a fifth of a 120-frame run.
 
 Generates a raw dataset with the gen-data library (one process, default image size),
 timing generation in frames/s; labels it with the label library (one process, the raw
@@ -32,8 +36,8 @@ from php_cli.sensors.weather import WEATHERS
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--towns", default="suburb,city,highway", help="comma-separated towns, one per episode in turn")
-    parser.add_argument("--episodes", type=int, default=4)
-    parser.add_argument("--frames", type=int, default=30, help="frames per episode")
+    parser.add_argument("--episodes", type=int, default=8)
+    parser.add_argument("--frames", type=int, default=60, help="frames per episode")
     parser.add_argument("--image-size", default="224", help="W or WxH [px]")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeats", type=int, default=3, help="generate and label this many times; medians reported")
