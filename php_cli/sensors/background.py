@@ -33,12 +33,6 @@ def haze(distance: np.ndarray, weather: Weather, config: RenderConfig) -> np.nda
     return 1.0 - (1.0 - fog) * (1.0 - t * t * (3 - 2 * t))
 
 
-def sky_colour(elevation: np.ndarray, weather: Weather) -> np.ndarray:
-    """RGB (..., 3) of the sky at an elevation above the horizon [rad]."""
-    t = _sky_t(elevation)
-    return (1 - t)[..., None] * np.asarray(weather.sky_horizon) + t[..., None] * np.asarray(weather.sky_top)
-
-
 BEAM_TINT = (1.0, 0.95, 0.82)  # the headlights' colour
 REAR_TINT = (1.0, 0.1, 0.08)  # the tail lights' glow on the ground behind
 
@@ -94,6 +88,7 @@ class _CameraGeometry:
 
 
 def _sky_t(elevation: np.ndarray) -> np.ndarray:
+    """Where an elevation above the horizon [rad] sits on the sky's gradient: 0 horizon, 1 zenith."""
     return np.clip(np.asarray(elevation) / (np.pi / 2), 0.0, 1.0) ** 0.55
 
 
