@@ -144,27 +144,49 @@ def _rings(a: np.ndarray, b: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarra
     return ring, box
 
 
+def _arc_lengths(seg: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(P,) arc length of each point of ragged polylines from its piece's first point, given the
+    segment lengths ``seg`` (P-1,) (those across piece boundaries unused).
+
+    One ``cumsum`` per piece: a piece's numbers must not depend on the pieces that share the
+    arrays, or a lane's cached shapes, and so the images, would depend on the lanes built
+    with it (what came before in the process).
+    """
+    cum = np.zeros(int(offsets[-1]))
+    for a, b in zip(offsets[:-1].tolist(), offsets[1:].tolist(), strict=True):
+        if b - a > 1:
+            np.cumsum(seg[a : b - 1], out=cum[a + 1 : b])
+    return cum
+
+
+def _at_arc(points: np.ndarray, offsets: np.ndarray, cum: np.ndarray, piece: np.ndarray,
+            s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Points at arc lengths ``s`` (K,) along pieces ``piece`` (K,) of ragged polylines (``cum`` from
+    :func:`_arc_lengths`), and the segment (K,) each falls on; exact per piece, as ``cum`` is."""
+    n = np.diff(offsets)
+    key = np.repeat(np.arange(len(n)), n) + 1j * cum  # sorted: numpy orders complex numbers lexicographically
+    j = np.searchsorted(key, piece + 1j * s, side="right") - 1
+    j = np.clip(j, np.take(offsets, piece), np.take(offsets, piece + 1) - 2)
+    d = np.take(points, j + 1, axis=0) - np.take(points, j, axis=0)
+    run = np.take(cum, j + 1) - np.take(cum, j)
+    t = np.clip((s - np.take(cum, j)) / np.maximum(run, 1e-12), 0.0, 1.0)
+    return np.take(points, j, axis=0) + t[:, None] * d, j
+
+
 def _dashes(edge: np.ndarray, offsets: np.ndarray, dashed: np.ndarray, on: float, off: float) -> tuple:
     """Dash segments (K, 2, 2) along the ``dashed`` ragged polylines, ``on`` painted then ``off``
     blank from each start [m], and the piece (K,) each belongs to."""
     n = np.diff(offsets)
     d = np.diff(edge, axis=0)
-    seg = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
-    seg[offsets[1:-1] - 1] = 0.0  # no length across a piece boundary
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    base = np.take(cum, offsets[:-1])
-    length = np.take(cum, offsets[1:] - 1) - base
-    # Each piece lives on its own stretch of one monotonic axis so a single np.interp serves all.
-    gap = 1e6
-    axis = cum - np.repeat(base - np.arange(len(n)) * gap, n)
+    cum = _arc_lengths(np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]), offsets)
+    length = np.take(cum, offsets[1:] - 1)
     count = np.where(dashed, np.floor(length / (on + off)).astype(np.int64) + 1, 0)
     piece = np.repeat(np.arange(len(n)), count)
     s0 = (np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)) * (on + off)
     s1 = np.minimum(s0 + on, np.take(length, piece))
     keep = s1 > s0 + 0.2
     piece = np.compress(keep, piece)
-    q = np.concatenate([np.compress(keep, s0), np.compress(keep, s1)]) + np.tile(piece * gap, 2)
-    pts = np.stack([np.interp(q, axis, edge[:, 0]), np.interp(q, axis, edge[:, 1])], axis=-1)
+    pts, _ = _at_arc(edge, offsets, cum, np.tile(piece, 2), np.concatenate([np.compress(keep, s0), np.compress(keep, s1)]))
     m = len(piece)
     return np.stack([pts[:m], pts[m:]], axis=1), piece
 
@@ -179,9 +201,11 @@ def _simplify(centre: np.ndarray, offsets: np.ndarray, max_step: float = 8.0, ma
     # sin of the turn at each inner vertex (lanes never fold back, so it stands for the angle)
     turn = np.abs(dx[:-1] * dy[1:] - dy[:-1] * dx[1:]) / (seg[:-1] * seg[1:])
     cost = seg[1:] * (1.0 / max_step) + turn * (1.0 / max_turn)  # from inner vertex i to i+1
-    quantum = np.floor(np.cumsum(cost))
-    keep = np.ones(len(centre), bool)
-    keep[2:-1] = quantum[1:] != quantum[:-1]
+    keep = np.zeros(len(centre), bool)
+    for a, b in zip(offsets[:-1].tolist(), offsets[1:].tolist(), strict=True):
+        # Per piece, from its own start: a lane's vertices must not depend on the lanes built with it.
+        quantum = np.floor(np.cumsum(cost[a : max(b - 2, a)]))
+        keep[a + 2 : b - 1] = quantum[1:] != quantum[:-1]
     keep[offsets[:-1]] = True
     keep[offsets[1:] - 1] = True
     return keep
@@ -283,11 +307,8 @@ def _puddles(left: np.ndarray, right: np.ndarray, offsets: np.ndarray, ids: np.n
     n_lanes = len(offsets) - 1
     centre = (left + right) / 2
     d = np.diff(centre, axis=0)
-    seg = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
-    seg[offsets[1:-1] - 1] = 0.0  # no length across a lane boundary
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    base = np.take(cum, offsets[:-1])
-    length = np.take(cum, offsets[1:] - 1) - base
+    cum = _arc_lengths(np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2), offsets)
+    length = np.take(cum, offsets[1:] - 1)
     count = (length / PUDDLE_SPACING).astype(np.int64)
     if not count.any():
         return [np.zeros((0, PUDDLE_VERTICES, 2))] * n_lanes
@@ -299,13 +320,9 @@ def _puddles(left: np.ndarray, right: np.ndarray, offsets: np.ndarray, ids: np.n
     )
     lane = np.repeat(np.arange(n_lanes), count)
     s = 1.0 + u[0] * (np.take(length, lane) - 2.0)  # arc length along the lane [m]
-    # Each lane on its own stretch of one monotonic axis, so one interp serves all.
-    gap = 1e6
-    axis = cum - np.repeat(base - np.arange(n_lanes) * gap, np.diff(offsets))
-    q = s + lane * gap
-    at = np.stack([np.interp(q, axis, centre[:, 0]), np.interp(q, axis, centre[:, 1])], axis=-1)
-    j = np.clip(np.searchsorted(axis, q) - 1, np.take(offsets, lane), np.take(offsets, lane + 1) - 2)
-    along = np.take(d, j, axis=0) / np.maximum(np.take(seg, j), 1e-9)[:, None]
+    at, j = _at_arc(centre, offsets, cum, lane, s)
+    step = np.take(d, j, axis=0)
+    along = step / np.maximum(np.sqrt(step[:, 0] ** 2 + step[:, 1] ** 2), 1e-9)[:, None]
     across = np.stack([-along[:, 1], along[:, 0]], axis=-1)
     edge = np.take(left, j, axis=0) - np.take(right, j, axis=0)
     half_width = np.sqrt(np.sum(edge**2, axis=1)) / 2

@@ -275,3 +275,37 @@ def test_opencv_threads_sets_and_restores_the_pool():
     with opencv_threads(1):
         assert cv2.getNumThreads() == 1
     assert cv2.getNumThreads() == before
+
+
+@pytest.mark.parametrize("weather", ["WetSunset", "ClearNight"])
+def test_each_camera_renders_as_it_would_alone(weather):
+    # The rig's cameras cull, project and order their quads together: no camera may see another's.
+    w = replace(get_weather(weather), noise_sigma=0.0, rain=0.0)
+    scene = crossroads_scene(3, ego_distance=12.0)
+    together = render(scene, w)
+    for cam in RIG:
+        alone = render_views(scene, CameraRig((cam,)), w, np.random.default_rng(0))
+        np.testing.assert_array_equal(alone[cam.name], together[cam.name])
+
+
+def test_a_lanes_shapes_do_not_depend_on_the_lanes_built_with_it():
+    # Lane shapes are cached per lane and built in batches of the lanes a frame lacks: were a
+    # lane's vertices, dashes or puddles to depend on its batch, images would depend on the
+    # frames rendered before (another --workers split, a resumed run).
+    from php_cli.sensors import ground
+
+    lanes = crossroads_scene(4).lanes
+    config = RenderConfig()
+    ground._LANE_SHAPES.clear()
+    all_at_once = ground.lane_shapes(lanes, config)
+    assert sum(len(s.puddles) for s in all_at_once) > 10 and sum(len(s.dashes) for s in all_at_once) > 10
+    for i in range(len(lanes)):
+        a, b = int(lanes.offsets[i]), int(lanes.offsets[i + 1])
+        one = replace(lanes, ids=lanes.ids[i : i + 1], offsets=np.array([0, b - a], np.int32),
+                      **{f: getattr(lanes, f)[a:b] for f in ("centre", "left", "right")},
+                      **{f: getattr(lanes, f)[i : i + 1] for f in ("width", "junction", "speed_limit", "line_right",
+                                                                    "line_left")})  # fmt: skip
+        ground._LANE_SHAPES.clear()
+        alone, together = ground.lane_shapes(one, config)[0], all_at_once[i]
+        for field in ("road", "dashes", "puddles", "white", "yellow"):
+            np.testing.assert_array_equal(getattr(alone, field), getattr(together, field), err_msg=f"lane {i} {field}")
