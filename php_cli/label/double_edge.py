@@ -58,6 +58,7 @@ import shapely
 from php_cli.label.config import LabelConfig
 from php_cli.label.frames import SceneFrames
 from php_cli.label.segments import clip_to_box, segment_box_pairs_hit
+from php_cli.world.geometry import piece_cumsum
 from php_cli.world.scene import SceneState
 
 LABEL_KEYS = ("points", "valid", "lane_id", "int", "dir", "occ", "plan", "speed", "signal", "target_point")
@@ -175,17 +176,6 @@ def _to_frame_xy(points: np.ndarray, pose: np.ndarray, cos: np.ndarray, sin: np.
     return np.stack(_to_frame(points[..., 0], points[..., 1], pose, cos, sin), axis=-1)
 
 
-def _frame_cumsum(steps: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    """Arc length from 0 at each frame's first point: ``steps`` (P-1,) join point ``k`` to ``k+1``,
-    frame ``f`` has points ``starts[f]:starts[f+1]``. One ``cumsum`` per frame, as the one-frame
-    labeller adds (a ``cumsum`` across frames would round differently)."""
-    g = np.zeros(int(starts[-1]))
-    for a, b in zip(starts[:-1].tolist(), starts[1:].tolist(), strict=True):
-        if b - a > 1:
-            np.cumsum(steps[a : b - 1], out=g[a + 1 : b])
-    return g
-
-
 def _far_segments(sf: SceneFrames, cos: np.ndarray, sin: np.ndarray, cfg: LabelConfig) -> np.ndarray:
     """(P-1,) over ``sf``'s point rows: the left edge from row ``r`` to ``r+1`` lies wholly beyond one side
     of the world-frame bounding box of the frame's BEV box, by more than a margin.
@@ -232,7 +222,7 @@ def _lanes(sf: SceneFrames, cos: np.ndarray, sin: np.ndarray, cfg: LabelConfig) 
     seg_len = seg_in[r]
     near = same & ~_far_segments(sf, cos, sin, cfg)[r]
     # g: within a frame, from 0 at its first point; step 1 m between lanes.
-    g = _frame_cumsum(np.where(same, seg_len, 1.0), np.searchsorted(frame_of_point, np.arange(len(sf) + 1)))
+    g = piece_cumsum(np.where(same, seg_len, 1.0), np.searchsorted(frame_of_point, np.arange(len(sf) + 1)))
     key = frame_of_point + 1j * g
     return _Lanes(
         sf, cos, sin, source, frame, offsets, lane_of_point, frame_of_point, rows, cx, cy, same, near, seg_len, g, key
@@ -320,7 +310,7 @@ def _plan_paths(sf: SceneFrames, frames: np.ndarray, cos: np.ndarray, sin: np.nd
     k = np.repeat(np.arange(len(frames)), counts)  # which of ``frames`` each point belongs to
     f = frames[k]
     path = _to_frame_xy(sf.plan_path[rows], sf.ego_pose[f], cos[f], sin[f])
-    cum = _frame_cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1), offsets)  # geo.cumulative_length of each
+    cum = piece_cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1), offsets)  # geo.cumulative_length of each
     lines = np.flatnonzero(counts >= 2)
     long = lines[cum[offsets[lines + 1] - 1] > distance]
     # np.interp at ``distance``: the last vertex at or before it, then its formula.

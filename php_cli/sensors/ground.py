@@ -26,7 +26,7 @@ from highway_env.road.lane import LineType
 from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.periodic import periodic_window
 from php_cli.sensors.weather import Weather
-from php_cli.world.geometry import box_corners
+from php_cli.world.geometry import box_corners, piece_cumsum
 from php_cli.world.scene import LaneSet, SceneState
 
 SHIFT = 4  # fractional bits of the fixed-point coordinates handed to OpenCV's drawing
@@ -144,25 +144,12 @@ def _rings(a: np.ndarray, b: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarra
     return ring, box
 
 
-def _arc_lengths(seg: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """(P,) arc length of each point of ragged polylines from its piece's first point, given the
-    segment lengths ``seg`` (P-1,) (those across piece boundaries unused).
-
-    One ``cumsum`` per piece: a piece's numbers must not depend on the pieces that share the
-    arrays, or a lane's cached shapes, and so the images, would depend on the lanes built
-    with it (what came before in the process).
-    """
-    cum = np.zeros(int(offsets[-1]))
-    for a, b in zip(offsets[:-1].tolist(), offsets[1:].tolist(), strict=True):
-        if b - a > 1:
-            np.cumsum(seg[a : b - 1], out=cum[a + 1 : b])
-    return cum
-
-
 def _at_arc(points: np.ndarray, offsets: np.ndarray, cum: np.ndarray, piece: np.ndarray,
             s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """Points at arc lengths ``s`` (K,) along pieces ``piece`` (K,) of ragged polylines (``cum`` from
-    :func:`_arc_lengths`), and the segment (K,) each falls on; exact per piece, as ``cum`` is."""
+    """Points at arc lengths ``s`` (K,) along pieces ``piece`` (K,) of ragged polylines (``cum`` their
+    per-piece arc lengths, :func:`~php_cli.world.geometry.piece_cumsum`), and the segment (K,)
+    each falls on. Exact per piece, as ``cum`` is: a lane's shapes must not depend on the lanes
+    built with it, or the cached shapes, and so the images, would depend on what came before."""
     n = np.diff(offsets)
     key = np.repeat(np.arange(len(n)), n) + 1j * cum  # sorted: numpy orders complex numbers lexicographically
     j = np.searchsorted(key, piece + 1j * s, side="right") - 1
@@ -178,7 +165,7 @@ def _dashes(edge: np.ndarray, offsets: np.ndarray, dashed: np.ndarray, on: float
     blank from each start [m], and the piece (K,) each belongs to."""
     n = np.diff(offsets)
     d = np.diff(edge, axis=0)
-    cum = _arc_lengths(np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]), offsets)
+    cum = piece_cumsum(np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]), offsets)
     length = np.take(cum, offsets[1:] - 1)
     count = np.where(dashed, np.floor(length / (on + off)).astype(np.int64) + 1, 0)
     piece = np.repeat(np.arange(len(n)), count)
@@ -307,7 +294,7 @@ def _puddles(left: np.ndarray, right: np.ndarray, offsets: np.ndarray, ids: np.n
     n_lanes = len(offsets) - 1
     centre = (left + right) / 2
     d = np.diff(centre, axis=0)
-    cum = _arc_lengths(np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2), offsets)
+    cum = piece_cumsum(np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2), offsets)
     length = np.take(cum, offsets[1:] - 1)
     count = (length / PUDDLE_SPACING).astype(np.int64)
     if not count.any():

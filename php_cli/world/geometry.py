@@ -22,6 +22,21 @@ def cumulative_length(points: Polyline) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(seg)])
 
 
+def piece_cumsum(steps: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Running sums along ragged pieces, from 0 at each piece's first point: (P,).
+
+    ``steps`` (P-1,) joins point ``k`` to ``k+1`` (those across piece boundaries are unused);
+    piece ``i`` has points ``offsets[i]:offsets[i+1]``. One ``cumsum`` per piece, so a
+    piece's numbers are the same whatever other pieces share the arrays (a ``cumsum``
+    across pieces would round differently).
+    """
+    out = np.zeros(int(offsets[-1]))
+    for a, b in zip(offsets[:-1].tolist(), offsets[1:].tolist(), strict=True):
+        if b - a > 1:
+            np.cumsum(steps[a : b - 1], out=out[a + 1 : b])
+    return out
+
+
 def interpolate(points: Polyline, s: np.ndarray) -> Polyline:
     """Points at arc lengths ``s`` [m] along ``points`` (clamped to the ends)."""
     cum = cumulative_length(points)
