@@ -1,9 +1,15 @@
-"""Shared CLI pieces: the bad-input error (exit 2), JSON output, recurring options."""
+"""Shared CLI pieces: the bad-input error (exit 2), JSON output, warnings, recurring options.
+
+Config dataclasses become options through ``php_cli.cli.config``.
+"""
 
 from __future__ import annotations
 
 import json
 import sys
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import click
@@ -28,8 +34,53 @@ def parse_list(value: str | None) -> list[str]:
     return [v.strip() for v in value.split(",") if v.strip()]
 
 
+@contextmanager
+def echo_warnings() -> Iterator[None]:
+    """Every warning raised inside as one ``Warning: ...`` line on stderr (also when it fails)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            yield
+        finally:
+            for w in caught:
+                click.echo(f"Warning: {w.message}", err=True)
+
+
+def output_option(*aliases: str, required: bool = True, what: str = "output dataset folder", **kwargs: Any):
+    """``-o/--output`` (plus ``aliases`` such as ``--out``); a missing one is a one-line error (exit 2)."""
+
+    def check(ctx: click.Context, param: click.Parameter, value: str | None) -> str | None:
+        if value is None and required and not ctx.resilient_parsing:
+            raise BadInput(f"-o/--output: missing; name the {what}")
+        return value
+
+    kwargs.setdefault("help", f"The {what}{'' if required else ' (optional)'}.")
+    return click.option("-o", "--output", *aliases, "output", type=click.Path(path_type=str), default=None,
+                        callback=check, **kwargs)  # fmt: skip
+
+
 seed_option = click.option("--seed", type=int, default=0, show_default=True, help="Base random seed.")
 overwrite_option = click.option("--overwrite", is_flag=True, help="Replace a non-empty output folder.")
 resume_option = click.option("--resume", is_flag=True, help="Continue a run that stopped; keep what it finished.")
-workers_option = click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
-                              help="Worker processes.")
+
+
+class AtLeast(click.ParamType):
+    """A whole number >= ``low``; a bad one is a one-line error naming the option (exit 2)."""
+
+    name = "integer"
+
+    def __init__(self, low: int) -> None:
+        self.low = low
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> int:
+        option = max(param.opts, key=len) if param is not None else "value"
+        try:
+            number = value if isinstance(value, int) and not isinstance(value, bool) else int(str(value), 10)
+        except ValueError:
+            raise BadInput(f"{option}: must be a whole number, not {value!r}") from None
+        if number < self.low:
+            raise BadInput(f"{option}: must be at least {self.low}, not {number}")
+        return number
+
+
+workers_option = click.option("--workers", type=AtLeast(1), default=1, show_default=True, help="Worker processes.")

@@ -16,6 +16,9 @@ COMMANDS: dict[str, str] = {
     "gen-data": "php_cli.cli.gen_data:gen_data",
     "view": "php_cli.cli.view:view",
     "label": "php_cli.cli.label:label",
+    "eval": "php_cli.cli.eval:eval_cmd",
+    "train": "php_cli.cli.train:train",
+    "export": "php_cli.cli.export:export",
 }
 
 

@@ -55,7 +55,7 @@ def towns(names: tuple[str, ...], as_json: bool, png_dir: Path | None) -> None:
       php towns --json | jq -r '.[] | select(.split == "eval") | .name'
       php towns city suburb --png /tmp/towns
     """
-    from php_cli.world.towns import TOWN_NAMES, get_town
+    from php_cli.world.towns import TOWN_NAMES, get_town, summary
 
     unknown = [n for n in names if n not in TOWN_NAMES]
     if unknown:
@@ -63,8 +63,8 @@ def towns(names: tuple[str, ...], as_json: bool, png_dir: Path | None) -> None:
     rows = []
     for name in names or TOWN_NAMES:
         town = get_town(name)
-        summary = town.summary()
-        rows.append({k: summary[k] for k, _ in COLUMNS})
+        facts = summary(town)
+        rows.append({k: facts[k] for k, _ in COLUMNS})
         if png_dir is not None:
             from php_cli.world.towns.plot import save_png
 

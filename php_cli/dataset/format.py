@@ -225,6 +225,12 @@ def temp_name(path: Path) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
+def staging_path(root: str | os.PathLike) -> Path:
+    """The hidden sibling ``.<name>.partial`` a dataset is built in before it is swapped in at ``root``."""
+    root = Path(root)
+    return root.with_name(f".{root.name}.partial")
+
+
 def file_sha256(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:

@@ -30,9 +30,16 @@ sidecar is finished. ``finalize`` writes ``meta/episodes.parquet`` and then
 **Resume** (``resume=True``) keeps the finished shards whose file exists, reads as
 Parquet and has the size its sidecar records; it deletes temporary files, shards without
 a sidecar and sidecars without a shard. ``done_keys()`` lists the episodes kept; the
-caller writes the others again. **Overwrite** (``overwrite=True``) and ``atomic=True``
-write the whole dataset in a hidden sibling ``.<name>.tmp-XXXX`` that ``finalize`` swaps
-in, so until then the old content stays untouched (an interrupted overwrite starts over).
+caller writes the others again.
+
+**Staging** (``overwrite=True`` or ``atomic=True``): the whole dataset is built in the
+hidden sibling ``format.staging_path(root)`` (``.<name>.partial``) and ``finalize``
+renames it to ``root``, swapping out what was there only then, so until then the old
+content stays untouched and a reader never sees half a dataset. This is the one
+staging mechanism of every dataset write (``php gen-data --overwrite``, ``php label``,
+``php merge``). A new run removes a staging folder left by an earlier one;
+``atomic=True, resume=True`` continues it instead (its finished shards are kept, as
+above), and ``abort(keep_staging=True)`` leaves it for that.
 """
 
 from __future__ import annotations
@@ -40,7 +47,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import tempfile
 import time
 import uuid
 import warnings
@@ -76,6 +82,7 @@ from php_cli.dataset.format import (
     schema_difference,
     shard_path,
     sidecar_path,
+    staging_path,
     temp_name,
     to_jsonable,
     type_to_str,
@@ -179,9 +186,9 @@ class DatasetWriter:
         :param info: caller entries of ``meta/info.json``: fps, cameras, config, towns, ...
         :param key_fields: key entries that identify an episode
         :param max_shard_bytes: a shard is closed once its file reaches this size [bytes]
-        :param overwrite: replace a non-empty ``root`` (at finalize)
-        :param resume: keep the finished shards already in ``root``
-        :param atomic: build in a temporary sibling even when ``root`` is empty
+        :param overwrite: replace a non-empty ``root`` (at finalize; built in the staging sibling)
+        :param resume: keep the finished shards already in ``root`` (with ``atomic``: in the staging sibling)
+        :param atomic: build in the staging sibling even when ``root`` is empty
         :param dictionary: let Parquet dictionary-encode columns (False for data with few repeats, such as
             labels: writing is then about twice as fast and the files smaller)
         """
@@ -209,23 +216,21 @@ class DatasetWriter:
 
         if overwrite and resume:
             raise DatasetError(self.root, "overwrite and resume exclude each other")
-        if atomic and resume:
-            raise ValueError("atomic and resume exclude each other")
         if self.root.exists() and not self.root.is_dir():
             raise DatasetError(self.root, "exists and is not a folder")
         non_empty = self.root.is_dir() and any(self.root.iterdir())
-        if non_empty and not (overwrite or resume):
+        staged = overwrite or atomic
+        if non_empty and not (overwrite or (resume and not staged)):
             raise DatasetError(
                 self.root, "folder is not empty (use --overwrite to replace it or --resume to continue it)"
             )
-        if overwrite or atomic:
-            self.root.parent.mkdir(parents=True, exist_ok=True)
-            self.work = Path(tempfile.mkdtemp(prefix=f".{self.root.name}.tmp-", dir=self.root.parent))
-        else:
-            self.work = self.root
+        self.work = staging_path(self.root) if staged else self.root
+        if staged and not resume and self.work.exists():
+            shutil.rmtree(self.work)  # a run abandoned earlier and not resumed
+        had_work = self.work.is_dir() and any(self.work.iterdir())
         (self.work / DATA_DIR).mkdir(parents=True, exist_ok=True)
         (self.work / "meta").mkdir(parents=True, exist_ok=True)
-        if resume and non_empty:
+        if resume and had_work:
             self._recover()
 
     # -- identity ------------------------------------------------------------------
@@ -494,8 +499,9 @@ class DatasetWriter:
 
     # -- abort ---------------------------------------------------------------------
 
-    def abort(self) -> None:
-        """Stop without finalizing: drop the open shard; in a temporary sibling, drop everything."""
+    def abort(self, keep_staging: bool = False) -> None:
+        """Stop without finalizing: drop the open shard; in the staging sibling, drop everything
+        unless ``keep_staging`` (so that ``atomic=True, resume=True`` can continue it)."""
         if self._closed:
             return
         self._closed = True
@@ -505,7 +511,7 @@ class DatasetWriter:
             finally:
                 self._open.tmp.unlink(missing_ok=True)
                 self._open = None
-        if self.work != self.root:
+        if self.work != self.root and not keep_staging:
             shutil.rmtree(self.work, ignore_errors=True)
 
     def __enter__(self) -> DatasetWriter:

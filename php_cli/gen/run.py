@@ -21,7 +21,7 @@ from typing import Any
 
 from php_cli.dataset.format import DatasetError, atomic_write_json
 from php_cli.dataset.writer import MAX_SHARD_BYTES, DatasetWriter
-from php_cli.gen.config import GenConfig
+from php_cli.gen.config import ConfigError, GenConfig
 from php_cli.gen.episode import EpisodeResult, WorkUnit, camera_rig, generate_episode, work_plan
 from php_cli.gen.schema import RAW_FRAME_SCHEMA
 
@@ -43,21 +43,27 @@ class RunOptions:
     shard_index: int = 0  # ... and this run makes part i % num_shards == shard_index
     resume: bool = False
     overwrite: bool = False
-    max_shard_bytes: int = MAX_SHARD_BYTES
+    max_shard_bytes: int = MAX_SHARD_BYTES  # shards are closed at this size [bytes]
     progress: bool = True  # a tqdm bar on stderr (on a terminal only)
+
+    def check(self) -> None:
+        """Raise ConfigError naming the first bad option."""
+        if self.workers < 1:
+            raise ConfigError("workers", f"must be at least 1, not {self.workers}")
+        if self.num_shards < 1:
+            raise ConfigError("num_shards", f"must be at least 1, not {self.num_shards}")
+        if not 0 <= self.shard_index < self.num_shards:
+            raise ConfigError("shard_index", f"{self.shard_index} is not in 0..{self.num_shards - 1}")
+        if self.resume and self.overwrite:
+            raise ConfigError("resume", "cannot be combined with overwrite")
+        if self.max_shard_bytes < 1:
+            raise ConfigError("max_shard_bytes", f"must be positive, not {self.max_shard_bytes}")
 
 
 def check_run(cfg: GenConfig, opts: RunOptions) -> None:
-    """Everything a run can refuse before it writes anything: ConfigError, ValueError or DatasetError."""
+    """Everything a run can refuse before it writes anything: ConfigError or DatasetError."""
     cfg.check()
-    if opts.workers < 1:
-        raise ValueError(f"workers must be at least 1, not {opts.workers}")
-    if opts.num_shards < 1:
-        raise ValueError(f"num_shards must be at least 1, not {opts.num_shards}")
-    if not 0 <= opts.shard_index < opts.num_shards:
-        raise ValueError(f"shard_index {opts.shard_index} is not in 0..{opts.num_shards - 1}")
-    if opts.resume and opts.overwrite:
-        raise ValueError("resume and overwrite exclude each other")
+    opts.check()
     out = Path(opts.out)
     if out.exists() and not out.is_dir():
         raise DatasetError(out, "exists and is not a folder")

@@ -1,14 +1,17 @@
 """The labeller's configuration: BEV range, double-edge sizes and look-ahead distances.
 
 Ego frame: x forward, y left [m]. Saved inside every labelled dataset (``to_dict``) so
-the labels can be reproduced and the network sized from them.
+the labels can be reproduced and the network sized from them; ``from_dict`` reads it
+back (``php_cli.dataset.config_io``) and ``check`` raises ``ConfigError`` naming the field.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any
+
+from php_cli.dataset.config_io import ConfigError, config_from_dict
 
 
 @dataclass
@@ -30,28 +33,29 @@ class LabelConfig:
         """N_p / 2."""
         return self.np // 2
 
-    def validate(self) -> LabelConfig:
-        """Raise ``ValueError`` naming the first bad field; return ``self`` when all is well."""
+    def check(self) -> None:
+        """Raise ``ConfigError`` naming the first bad field."""
         if len(self.bev_range) != 4 or not all(math.isfinite(float(v)) for v in self.bev_range):
-            raise ValueError(f"bev_range must be 4 finite numbers (x_min, y_min, x_max, y_max), got {self.bev_range!r}")
+            raise ConfigError(
+                "bev_range", f"must be 4 finite numbers (x_min, y_min, x_max, y_max), got {self.bev_range!r}"
+            )
         x_min, y_min, x_max, y_max = (float(v) for v in self.bev_range)
         if x_min >= x_max or y_min >= y_max:
-            raise ValueError(
-                f"bev_range is empty: x in [{x_min}, {x_max}], y in [{y_min}, {y_max}] (need x_min < x_max, y_min < y_max)"
+            raise ConfigError(
+                "bev_range",
+                f"is empty: x in [{x_min}, {x_max}], y in [{y_min}, {y_max}] (need x_min < x_max, y_min < y_max)",
             )
         if not (x_min <= 0.0 <= x_max and y_min <= 0.0 <= y_max):
-            raise ValueError(f"bev_range {self.bev_range!r} must contain the ego at (0, 0)")
+            raise ConfigError("bev_range", f"{self.bev_range!r} must contain the ego at (0, 0)")
         if isinstance(self.nd, bool) or not isinstance(self.nd, int) or self.nd < 1:
-            raise ValueError(f"nd must be an integer >= 1, got {self.nd!r}")
+            raise ConfigError("nd", f"must be an integer >= 1, got {self.nd!r}")
         if isinstance(self.np, bool) or not isinstance(self.np, int) or self.np < 4 or self.np % 2:
-            raise ValueError(f"np must be an even integer >= 4 (N_p/2 points per edge), got {self.np!r}")
-        if not (math.isfinite(self.plan_distance) and self.plan_distance > 0):
-            raise ValueError(f"plan_distance must be positive [m], got {self.plan_distance!r}")
-        if not (math.isfinite(self.signal_distance) and self.signal_distance > 0):
-            raise ValueError(f"signal_distance must be positive [m], got {self.signal_distance!r}")
+            raise ConfigError("np", f"must be an even integer >= 4 (N_p/2 points per edge), got {self.np!r}")
+        for key, value in (("plan_distance", self.plan_distance), ("signal_distance", self.signal_distance)):
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(key, f"must be positive [m], got {value!r}")
         if not (math.isfinite(self.min_length) and self.min_length >= 0):
-            raise ValueError(f"min_length must be >= 0 [m], got {self.min_length!r}")
-        return self
+            raise ConfigError("min_length", f"must be >= 0 [m], got {self.min_length!r}")
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -60,15 +64,7 @@ class LabelConfig:
 
     @staticmethod
     def from_dict(d: dict[str, Any]) -> LabelConfig:
-        """Inverse of :meth:`to_dict`; unknown keys are an error, missing keys take defaults."""
-        known = {f.name for f in fields(LabelConfig)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(f"unknown label config keys: {', '.join(unknown)}")
-        kw = dict(d)
-        if "bev_range" in kw:
-            kw["bev_range"] = tuple(float(v) for v in kw["bev_range"])
-        for name in ("plan_distance", "signal_distance", "min_length"):
-            if name in kw:
-                kw[name] = float(kw[name])
-        return LabelConfig(**kw).validate()
+        """Inverse of :meth:`to_dict`, checked; unknown keys are an error, missing keys take defaults."""
+        cfg = config_from_dict(LabelConfig, d)
+        cfg.check()
+        return cfg

@@ -16,11 +16,12 @@ Labels come from the stored scene state (``scene.*`` columns) alone; nothing is 
 
 **Atomicity and resume.** Every check of the input (raw dataset validated shard by shard,
 config, output folder) runs before anything is written, so bad input leaves no trace.
-The dataset is then built in a hidden sibling ``.<name>.partial`` and renamed to the
-output folder once finalized; a non-empty output folder (``overwrite``) is swapped out
-only then. A run that stops (interrupt, crash) leaves the sibling, which ``resume``
-continues (it keeps the finished shards); a run that fails with an error removes what it
-made. ``resume`` on a finished labelled dataset labels the raw episodes it lacks.
+The dataset is then built in the writer's staging sibling (``.<name>.partial``, see
+:mod:`php_cli.dataset.writer`) and renamed to the output folder once finalized; a
+non-empty output folder (``overwrite``) is swapped out only then. A run that stops
+(interrupt, crash) leaves the sibling, which ``resume`` continues (it keeps the finished
+shards); a run that fails with an error removes what it made. ``resume`` on a finished
+labelled dataset labels the raw episodes it lacks.
 """
 
 from __future__ import annotations
@@ -29,7 +30,6 @@ import hashlib
 import json
 import multiprocessing
 import os
-import shutil
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
@@ -39,15 +39,16 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from php_cli.dataset.config_io import ConfigError
 from php_cli.dataset.format import (
     INFO_PATH,
     DatasetError,
     atomic_write_json,
     file_sha256,
-    fsync_dir,
     read_info,
     shard_path,
     sidecar_path,
+    staging_path,
 )
 from php_cli.dataset.reader import Dataset, validate
 from php_cli.dataset.scene_codec import RAW_SCENE_FIELDS
@@ -62,12 +63,6 @@ LABEL_COLUMNS = tuple("scene." + name for name in LABEL_SCENE_COLUMNS)  # what l
 RUN_MARKER = "meta/label_run.json"  # inside the partial folder: what the unfinished run was labelling
 
 Progress = Callable[[int], None]  # called with the number of frames just finished
-
-
-def staging_path(out: str | os.PathLike) -> Path:
-    """The hidden sibling a run builds ``out`` in."""
-    out = Path(out)
-    return out.with_name(f".{out.name}.partial")
 
 
 # -- the raw side -------------------------------------------------------------------
@@ -279,21 +274,6 @@ def _check_resumable(info: dict[str, Any], cfg: LabelConfig, ref: dict[str, Any]
         )
 
 
-def _swap_in(work: Path, out: Path) -> None:
-    """Rename the finished ``work`` folder to ``out``, replacing what is there."""
-    old = None
-    if out.exists():
-        if any(out.iterdir()):
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            os.rename(out, old)
-        else:
-            out.rmdir()
-    os.rename(work, out)
-    fsync_dir(out.parent)
-    if old is not None:
-        shutil.rmtree(old)
-
-
 def label_dataset(
     raw: str | os.PathLike,
     out: str | os.PathLike,
@@ -317,27 +297,30 @@ def label_dataset(
     :param check_raw: validate every raw shard first (skip only for data just validated)
     :param max_shard_bytes: a labelled shard is closed once it reaches this size [bytes]
     :return: summary: out, frames, seconds, mean_lanes_per_frame, plan_fraction, occupied_fraction
-    :raises ValueError: an invalid ``cfg``
+    :raises ConfigError: an invalid ``cfg``, or ``resume`` with ``overwrite`` (``key`` names which)
     :raises DatasetError: bad input (nothing is written then)
     """
     start = time.perf_counter()
-    cfg = (cfg or LabelConfig()).validate()
+    cfg = cfg or LabelConfig()
+    cfg.check()
     out = Path(out)
     if resume and overwrite:
-        raise DatasetError(out, "--resume and --overwrite exclude each other")
+        raise ConfigError("resume", "cannot be combined with overwrite")
     source = open_raw(raw, check=check_raw)
     _check_out(source, out)
     ref = raw_reference(source, out)
     non_empty = out.is_dir() and any(out.iterdir())
     partial = staging_path(out)
 
-    # Where to write: straight into a finished dataset being extended, or the partial sibling.
-    if resume and non_empty:
+    # Where to write: straight into a finished dataset being extended, or the staging sibling
+    # (continued when an unfinished run of the same config and raw dataset left it).
+    in_place = resume and non_empty
+    if in_place:
         _check_resumable(read_info(out), cfg, ref, out)
-        work, keep = out, True
     elif non_empty and not overwrite:
         raise DatasetError(out, "folder is not empty (use --overwrite to replace it or --resume to continue it)")
-    elif resume and partial.is_dir() and (partial / RUN_MARKER).is_file():
+    continued = not in_place and resume and (partial / RUN_MARKER).is_file()
+    if continued:
         try:
             marker = json.loads((partial / RUN_MARKER).read_text())
         except (OSError, ValueError) as e:
@@ -347,26 +330,23 @@ def label_dataset(
                 partial,
                 "the unfinished run there used another config or raw dataset; run without --resume to start over",
             )
-        work, keep = partial, True
-    else:
-        work, keep = partial, False
 
     info = {"fps": source.info.get("fps"), "cameras": source.info.get("cameras", {}), "config": cfg.to_dict()}
-    if not keep and partial.exists():
-        shutil.rmtree(partial)  # a run abandoned earlier and not resumed
     writer = DatasetWriter(
-        work,
+        out,
         "labelled",
         label_schema(cfg),
         info,
         key_fields=source.key_fields,
         max_shard_bytes=max_shard_bytes,
-        resume=keep,
+        overwrite=overwrite and not in_place,
+        resume=in_place or continued,
+        atomic=not in_place,
         dictionary=False,  # labels hardly repeat
     )
     try:
-        if work == partial and not keep:
-            atomic_write_json(partial / RUN_MARKER, _run_marker(cfg, ref))
+        if not in_place:
+            atomic_write_json(writer.work / RUN_MARKER, _run_marker(cfg, ref))
         stats = LabelStats()
         indexes = source.episode_indexes()
         done = [i for i in indexes if writer.is_done(source.episode_key(i))]
@@ -381,17 +361,14 @@ def label_dataset(
                     tick(len(batch["valid"]))
         finally:
             labels.close()
+        (writer.work / RUN_MARKER).unlink(missing_ok=True)
         writer.finalize({"raw": ref})
     except BaseException as e:
-        writer.abort()
-        if work == partial and not keep and not isinstance(e, KeyboardInterrupt):
-            shutil.rmtree(partial, ignore_errors=True)
+        # An interrupted run, or a continued one that failed, stays for --resume.
+        writer.abort(keep_staging=isinstance(e, KeyboardInterrupt) or continued)
         raise
     finally:
         source.close()
-    if work == partial:
-        (partial / RUN_MARKER).unlink()
-        _swap_in(partial, out)
     if done:
         with Dataset(out) as ds:
             for batch in _stats_of(ds, done, cfg.nd, cfg.np):

@@ -18,7 +18,7 @@ import numpy as np
 from highway_env.road.lane import AbstractLane, LineType, StraightLane
 
 from php_cli.world import geometry as geo
-from php_cli.world.lanes import LaneRecord, PolylineLane, make_record
+from php_cli.world.lanes import URBAN_SPEED, LaneRecord, PolylineLane, make_record
 from php_cli.world.network import TownNetwork
 from php_cli.world.town import Crosswalk, Junction, SignalHead, SignalPlan, Town
 
@@ -88,7 +88,7 @@ class TownBuilder:
         ref: np.ndarray,
         lanes: int = 1,
         back: int = 0,
-        speed_limit: float = 13.9,
+        speed_limit: float = URBAN_SPEED,
         width: float = LANE_WIDTH,
         priority: int = 0,
         junction: Junction | None = None,

@@ -3,7 +3,9 @@
 Computed once per town. A :class:`Conflict` says that a vehicle on ``lane`` reaching
 ``s`` [m] may meet one on ``other`` at ``other_s``; :func:`must_yield` applies the
 right-of-way rules (priority, then straight before turning, then lane id) and the
-traffic uses it before entering the lane.
+traffic uses it before entering the lane. Connectors of a signalised junction that the
+phase plan never lets go together are kept apart, in ``separated``: only the junction
+reservations (:mod:`php_cli.world.reservations`) look at them.
 """
 
 from __future__ import annotations
@@ -44,6 +46,8 @@ class ConflictMap:
     def __init__(self, town: Town) -> None:
         self.town = town
         self.by_lane: dict[int, list[Conflict]] = defaultdict(list)
+        # Crossings of connectors in different signal groups of a junction.
+        self.separated: dict[int, list[Conflict]] = defaultdict(list)
         recs = town.lanes
         self.turning = np.array([_turn_angle(r) > np.radians(30) for r in recs])
         # Crossings among the connectors of one junction.
@@ -57,14 +61,15 @@ class ConflictMap:
                         continue  # diverging or merging: handled below / by following
                     if ids[b] in ra.successors or ids[a] in rb.successors:
                         continue  # one leads into the other: they touch at the joint, nothing crosses
-                    if j.kind == "signalised" and self._group(ra) != self._group(rb):
-                        continue  # never green together: the phase plan separates them
                     if not lines[a].intersects(lines[b]):
                         continue
                     # The zone starts where the bodies could first touch, not at the crossing of
                     # the centre lines: at a shallow angle that is several metres earlier.
                     (sa, ea), (sb, eb) = zone(ra, rb), zone(rb, ra)
-                    self._add(ids[a], sa, ids[b], sb, exits=(ea, eb))
+                    # Never green together: the phase plan separates them, and only a car still
+                    # inside when the lights change can meet the other (see reservations.py).
+                    separated = j.kind == "signalised" and self._group(ra) != self._group(rb)
+                    self._add(ids[a], sa, ids[b], sb, exits=(ea, eb), into=self.separated if separated else self.by_lane)
         # Merges: lanes sharing a successor meet at their ends.
         preds: dict[int, list[int]] = defaultdict(list)
         for r in recs:
@@ -85,10 +90,11 @@ class ConflictMap:
         return None
 
     def _add(self, a: int, sa: float, b: int, sb: float, merge: bool = False,
-             exits: tuple[float, float] = (0.0, 0.0)) -> None:
+             exits: tuple[float, float] = (0.0, 0.0), into: dict | None = None) -> None:
         ea, eb = max(exits[0], sa), max(exits[1], sb)
-        self.by_lane[a].append(Conflict(a, sa, b, sb, merge, ea, eb))
-        self.by_lane[b].append(Conflict(b, sb, a, sa, merge, eb, ea))
+        into = self.by_lane if into is None else into
+        into[a].append(Conflict(a, sa, b, sb, merge, ea, eb))
+        into[b].append(Conflict(b, sb, a, sa, merge, eb, ea))
 
     def must_yield(self, lane: int, other: int) -> bool:
         """Right of way between two conflicting lanes: True if ``lane`` gives way."""

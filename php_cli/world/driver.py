@@ -6,9 +6,12 @@ connectors see each other only once they are on the same lane):
 
 - **leaders** are whatever lies on the path ahead within half a lane: vehicles, the ego,
   pedestrians on a crosswalk, the red stop-line wall of a light;
-- **yielding**: before entering a lane that conflicts with another (a crossing inside an
-  unsignalised junction, or two lanes merging into one), a driver without right of way
-  waits at the entry while a vehicle heading for the conflict point could get there
+- **junctions** (crossings, T-junctions, roundabouts) are entered by reservation
+  (:mod:`php_cli.world.reservations`): a driver waits at the entry until it can reserve
+  every conflict zone on its way through, no vehicle with right of way could reach one of
+  them first, and the lane past the exit has room for it;
+- **yielding** elsewhere (lanes merging into one, such as ramps): a driver without right of
+  way waits at the entry while a vehicle heading for the conflict point could get there
   first;
 - longitudinal control is IDM (Treiber et al.) against the nearest leader or stop;
   steering is pure pursuit on the path's centre line.
@@ -24,6 +27,7 @@ import shapely
 
 from php_cli.world import geometry as geo
 from php_cli.world.conflicts import ConflictMap
+from php_cli.world.reservations import STANDING_SPEED, Reservations
 from php_cli.world.town import Town
 
 STEER_MAX = np.pi / 4  # [rad]
@@ -44,6 +48,12 @@ class DriverParams:
     lookahead_gain: float = 0.55  # look-ahead growth with speed [s]
     yield_gap: float = 2.5  # time margin kept from a vehicle with right of way [s]
     wheelbase: float = 2.8  # [m]
+    preview: float = 60.0  # speed limits, junctions and conflict zones are looked for this far ahead [m]
+    conflict_horizon: float = 45.0  # merges are looked for on lanes starting within this [m]
+    hard_decel: float = 5.0  # braking still done to stop short of a zone rather than go on into it [m/s^2]
+    yellow_decel: float = 3.5  # a yellow light is run when stopping for it needs more than this [m/s^2]
+    reserve_margin: float = 8.0  # a junction is reserved this far before its comfortable braking point [m]
+    room_speed: float = 2.0  # a car past a junction's exit slower than this leaves no room behind it [m/s]
 
 
 @dataclass
@@ -140,6 +150,7 @@ class Occupancy:
     wall: dict[int, str]
     walker_xy: np.ndarray  # (W, 2) [m]
     vehicles: list  # every vehicle, for lane-change gap checks
+    reservations: Reservations  # the episode's junction reservations (live, not a snapshot)
     _held: dict[int, bool] | None = None
 
     def siblings(self, lane: int) -> list[int]:
@@ -202,7 +213,7 @@ class Driver:
         best = math.inf
         limits = self.town.network.limits
         for lid, off in ahead:
-            if off > 60.0:
+            if off > p.preview:
                 break
             lim = limits[lid] * p.speed_factor
             best = min(best, lim if off <= 0 else math.sqrt(lim * lim + 1.2 * p.decel * off))
@@ -250,8 +261,7 @@ class Driver:
             if state is not None:
                 gap = off + town.network.lengths[lid] - me.LENGTH / 2 - 0.5
                 if gap > -1.0:
-                    # A yellow light is run when stopping before it needs more than ~3.5 m/s^2.
-                    if not (state == "yellow" and gap < v * v / (2 * 3.5) + 1.0) and gap < best_gap:
+                    if not (state == "yellow" and self.runs_yellow(v, gap)) and gap < best_gap:
                         best_gap, best_dv = max(gap, 0.05), v
         if len(occ.walker_xy):
             gap = self._walker_gap(me, path, occ, horizon)
@@ -274,31 +284,47 @@ class Driver:
         return float(np.min(s_c[hit]) - 2.0 - me.LENGTH / 2 - 1.0)
 
     def yield_gap(self, me, path: LanePath, claims: dict[int, list[tuple[object, float, float]]],
-                  ahead: list[tuple[int, float]] | None = None,
-                  occ: Occupancy | None = None) -> tuple[float, float]:
-        """Where the driver must wait for conflicting vehicles: (yield stop, block stop), metres
-        from the driver's centre to the stop point, inf where nothing applies.
+                  ahead: list[tuple[int, float]], occ: Occupancy,
+                  passage: tuple[tuple[int, ...], float] | None = None) -> tuple[float, float]:
+        """Where the driver must wait for conflicting vehicles outside the reservations: (yield
+        stop, block stop), metres from the driver's centre to the stop point, inf where nothing
+        applies.
 
         ``claims[lane]`` lists (vehicle, metres from it to the lane's start, its speed) for
-        every vehicle whose path runs through ``lane``. Two rules:
+        every vehicle whose path runs through ``lane``; ``passage`` is :meth:`next_passage`'s.
+        Two rules:
 
         - **block**, whatever the priorities: never drive into a conflict point that a vehicle
           already on the other lane will not have cleared by the time this one gets there;
         - **yield**, without right of way: wait at the entry of the conflicting lane (or before
           the conflict point if already on it) while a vehicle could reach the conflict point
           before this one has cleared it, plus ``yield_gap`` s.
+
+        Inside a reserved junction only the block rule applies, and only to bodies that hold no
+        reservation (a car that entered without one, an ego driven by an agent); before one,
+        :meth:`junction_stop` decides. A driver that finds itself inside one without a
+        reservation falls back on both rules.
         """
         p = self.p
         v = max(me.speed, 0.0)
         yield_at = block_at = math.inf
         by_lane = self.conflicts.by_lane
-        held = self._held(occ) if occ is not None else None
-        for k, (lid, off) in enumerate(ahead if ahead is not None else path.ahead(self.town, 45.0)):
-            if off > 45.0:
+        res = occ.reservations
+        held_lanes = res.held_lanes(me)
+        unreserved_inside = set(passage[0]) if passage is not None and passage[1] - me.LENGTH / 2 < 0.0 else set()
+        held = self._held(occ)
+        for k, (lid, off) in enumerate(ahead):
+            if off > p.conflict_horizon:
                 break
             for c in by_lane.get(lid, ()):
+                bodies_only = False
+                if res.is_reserved(c):
+                    if lid in held_lanes:
+                        bodies_only = True
+                    elif lid not in unreserved_inside:
+                        continue  # ahead of the junction's entry: junction_stop decides
                 d_me = off + c.s  # metres to where the conflict zone starts
-                if off + c.s_exit < 0.0 or d_me > 60.0:
+                if off + c.s_exit < 0.0 or d_me > p.preview:
                     continue  # through the zone already, or far away
                 if d_me < 0.0:
                     continue  # inside the zone: clear it
@@ -312,26 +338,30 @@ class Driver:
                     if d_lane + c.other_exit < -(veh.LENGTH / 2 + 0.5):
                         continue  # j has cleared the zone
                     if d_j < veh.LENGTH / 2 + 0.5:
+                        if bodies_only and res.holds_pair(veh, (c.other, lid)):
+                            continue
                         # j's body is in the zone; a stopped j beside our way does not count.
                         if vj < 0.3 and not self._in_corridor(me, path, veh, off + c.s_exit + me.LENGTH):
                             continue
                         block_at = min(block_at, hold)
                         continue
+                    if bodies_only:
+                        continue
                     if d_lane <= 0.0 and not must and vj > 0.5:
                         # j is on its lane heading for the zone and should give way: can it still stop?
-                        if d_j - veh.LENGTH / 2 - 1.0 > vj * vj / 10.0:
+                        if d_j - veh.LENGTH / 2 - 1.0 > self.braking_distance(vj):
                             continue
                         if arrival_time(d_j - veh.LENGTH / 2, vj, 1.5) < t_me + 1.0:
                             block_at = min(block_at, hold)
                         continue
                     # On the conflicting lane and moving, a yielding driver commits once it could no
                     # longer stop short of the zone (the same test the other driver makes).
-                    committed = k == 0 and v > 1.0 and hold <= v * v / 10.0
+                    committed = k == 0 and v > 1.0 and hold <= self.braking_distance(v)
                     if not must or committed:
                         continue
                     if vj < 0.3 and d_j > 8.0:
                         continue  # j is standing well back
-                    if held and held.get(c.other):
+                    if held.get(c.other):
                         continue  # j must first stop at a red light
                     t_j = max(arrival_time(d_j, vj, 1.5), 0.0)
                     if t_j < t_me + p.yield_gap:
@@ -341,13 +371,114 @@ class Driver:
                             block_at = min(block_at, hold)
         return yield_at, block_at
 
+    def braking_distance(self, v: float) -> float:
+        """Metres to stop from ``v`` [m/s] braking at ``hard_decel``."""
+        return v * v / (2.0 * self.p.hard_decel)
+
+    def runs_yellow(self, v: float, gap: float) -> bool:
+        """Whether a driver at ``v`` [m/s], ``gap`` [m] short of a yellow light goes on: stopping would
+        need more than ``yellow_decel``."""
+        return gap < v * v / (2.0 * self.p.yellow_decel) + 1.0
+
+    # -- junctions -------------------------------------------------------------------
+    def next_passage(self, me, path: LanePath, occ: Occupancy) -> tuple[tuple[int, ...], float] | None:
+        """The next junction passage on the path that this driver holds no reservation for: its lanes
+        and the metres from the driver's centre to its entry (negative once past it), or None
+        within ``preview`` m."""
+        res = occ.reservations
+        held = res.held_lanes(me)
+        lengths = self.town.network.lengths
+        off = -path.s
+        for i, lid in enumerate(path.lanes):
+            if off > self.p.preview:
+                break
+            if res.reserved[lid] and lid not in held:
+                return res.passage(path.lanes, i), off
+            off += lengths[lid]
+        return None
+
+    def junction_stop(self, me, path: LanePath, occ: Occupancy, claims,
+                      passage: tuple[tuple[int, ...], float] | None) -> float:
+        """Metres from the driver's centre to where it must stop short of the next junction, inf if
+        it may go on. Close to the entry (within its comfortable braking distance plus
+        ``reserve_margin``) the driver reserves the passage when :meth:`may_enter` allows; until
+        then it stops at the entry, where a red light would stop it."""
+        if passage is None:
+            return math.inf
+        lanes, entry = passage
+        p = self.p
+        v = max(me.speed, 0.0)
+        front = entry - me.LENGTH / 2  # front bumper to the entry [m]
+        if front > v * v / (2.0 * p.decel) + p.reserve_margin:
+            return math.inf
+        if self.may_enter(me, path, occ, claims, lanes, entry):
+            occ.reservations.reserve(me, lanes)
+            return math.inf
+        if front < 0.0:
+            return math.inf  # in already without a reservation: clear it (yield_gap's rules apply)
+        return entry - 0.5
+
+    def may_enter(self, me, path: LanePath, occ: Occupancy, claims, lanes: tuple[int, ...], entry: float) -> bool:
+        """Whether the driver may reserve the passage ``lanes`` whose entry is ``entry`` m ahead: the
+        light before it lets it go, nobody holds a zone on its way, the lane past the exit has room
+        for it, and no vehicle with right of way (or already inside without a reservation) could
+        reach one of its zones before it has cleared it, plus ``yield_gap`` s."""
+        p = self.p
+        res = occ.reservations
+        v = max(me.speed, 0.0)
+        lengths = self.town.network.lengths
+        k = path.lanes.index(lanes[0])
+        state = occ.wall.get(path.lanes[k - 1]) if k > 0 else None
+        if state == "red" or (state == "yellow" and not self.runs_yellow(v, entry - me.LENGTH / 2 - 0.5)):
+            return False
+        if res.blocker(me, lanes) is not None:
+            return False
+        if not self._room_after(me, path, occ, k, k + len(lanes), entry):
+            return False
+        held = self._held(occ)
+        off = entry
+        for a in lanes:
+            for c in res.zones.get(a, ()):
+                separated = (a, c.other) in res.separated
+                must = not separated and self.conflicts.must_yield(a, c.other)
+                t_me = arrival_time(off + c.s_exit + me.LENGTH / 2 + 1.0, v, 1.2)
+                for veh, d_lane, vj in claims.get(c.other, ()):
+                    if veh is me or res.holds_pair(veh, (c.other, a)):
+                        continue  # holders: see blocker
+                    if d_lane + c.other_exit < -(veh.LENGTH / 2 + 0.5):
+                        continue  # it has cleared the zone
+                    inside = d_lane <= 0.0  # on the other lane already, without a reservation
+                    if inside and d_lane + c.other_s < veh.LENGTH / 2 + 0.5:
+                        return False  # its body is in the zone
+                    if vj < STANDING_SPEED or not (must or inside) or (not inside and held.get(c.other)):
+                        continue  # standing (it must reserve first), giving way, or stopping at a red light
+                    if arrival_time(d_lane + c.other_s, vj, 1.5) < t_me + p.yield_gap:
+                        return False
+            off += lengths[a]
+        return True
+
+    def _room_after(self, me, path: LanePath, occ: Occupancy, k0: int, k1: int, entry: float) -> bool:
+        """Whether nothing slower than ``room_speed`` stands on the path between the passage's
+        entry (``path.lanes[k0]``, ``entry`` m ahead) and one car length plus the jam gap past its
+        exit (the start of ``path.lanes[k1]``)."""
+        lengths = self.town.network.lengths
+        exit_at = entry + sum(lengths[lid] for lid in path.lanes[k0:k1])
+        need = exit_at + me.LENGTH + self.p.min_gap + 0.5
+        off = entry
+        for lid in path.lanes[k0:]:
+            if off > need:
+                break
+            for s_j, hl_j, v_j, obj in occ.on_lane.get(lid, ()):
+                if obj is not me and off + s_j > 0.0 and off + s_j - hl_j < need and v_j < self.p.room_speed:
+                    return False
+            off += lengths[lid]
+        return True
+
     def _in_corridor(self, me, path: LanePath, other, length: float) -> bool:
         """Whether ``other``'s footprint overlaps the strip our body sweeps over the next ``length`` m."""
-        from php_cli.world.traffic import footprint  # traffic imports this module
-
         poly, _ = path.window(self.town, path.s, path.s + length)
         strip = shapely.LineString(poly).buffer(me.WIDTH / 2 + 0.3, cap_style="flat")
-        return bool(strip.intersects(shapely.Polygon(footprint(other))))
+        return bool(strip.intersects(shapely.Polygon(geo.footprint(other))))
 
     def _held(self, occ: Occupancy) -> dict[int, bool]:
         """Lanes entered only through a red stop line right now (memoised per step)."""
@@ -365,17 +496,18 @@ class Driver:
         v = max(me.speed, 0.0)
         steer = pursuit(me.position, me.heading, v, lambda x: path.point_at(self.town, x), path.s, p, me.LENGTH)
         horizon = max(40.0, 4.0 * v + 15.0)
-        ahead = path.ahead(self.town, max(horizon, 60.0))
+        ahead = path.ahead(self.town, max(horizon, p.preview))
         v0 = self.desired_speed(ahead)
         gap, dv = self.leader_gap(me, path, occ, horizon, ahead)
         acc = idm(v, v0, gap, dv, p)
-        yield_at, block_at = self.yield_gap(me, path, claims, ahead, occ)
+        passage = self.next_passage(me, path, occ)
+        yield_at, block_at = self.yield_gap(me, path, claims, ahead, occ, passage)
         if yield_at < math.inf:
             gap_stop = yield_at - me.LENGTH / 2
             # Past the point or too late to stop comfortably: commit rather than stop in the junction.
-            if gap_stop >= 0.0 and (gap_stop > v * v / (2 * 5.0) - 0.5 or v < 1.0):
+            if gap_stop >= 0.0 and (gap_stop > self.braking_distance(v) - 0.5 or v < 1.0):
                 acc = min(acc, idm(v, v0, max(gap_stop, 0.1), v, p))
-        block_at = min(block_at, extra_stop)
+        block_at = min(block_at, self.junction_stop(me, path, occ, claims, passage), extra_stop)
         if block_at < math.inf:
             acc = min(acc, idm(v, v0, max(block_at - me.LENGTH / 2, 0.1), v, p))
         last, off = ahead[-1]

@@ -148,7 +148,9 @@ class Expert:
             lat = self.town.lane(self.path.lanes[0]).lane.local_coordinates(ego.position)[1]
             if abs(lat) < 0.8:
                 self.changing_from = None
-        if target is not None and self.path.s > 2.0 and self.gap_is_safe(ego, target, occ):
+        # One lane change at a time: a second one started mid-change would leave the body over a
+        # lane that nobody then knows it covers (see traffic.build_occupancy).
+        if target is not None and self.changing_from is None and self.path.s > 2.0 and self.gap_is_safe(ego, target, occ):
             self.changing_from = self.path.lanes[0]
             self.i += 1
             self.path = LanePath(self._segment(self.i), float(self.town.lane(target).lane.local_coordinates(ego.position)[0]))

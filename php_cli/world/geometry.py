@@ -125,6 +125,24 @@ def box_corners(xy: np.ndarray, heading: np.ndarray, length: np.ndarray, width: 
     return np.stack([xy[:, None, 0] + c * lx - s * ly, xy[:, None, 1] + s * lx + c * ly], axis=-1)
 
 
+def footprint(body) -> np.ndarray:
+    """Corners (4, 2) of a body's footprint (``position`` [m], ``heading`` [rad], ``LENGTH`` and
+    ``WIDTH`` [m]), counter-clockwise from front-left, as :func:`box_corners` gives them."""
+    return box_corners(body.position, body.heading, body.LENGTH, body.WIDTH)[0]
+
+
+def polygons_overlap(pa: np.ndarray, pb: np.ndarray) -> bool:
+    """Separating-axis test of two convex polygons (vertices (N, 2) in order)."""
+    for poly in (pa, pb):
+        edges = np.concatenate([poly[1:], poly[:1]]) - poly
+        normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
+        a = pa @ normals.T
+        b = pb @ normals.T
+        if np.any((a.max(axis=0) < b.min(axis=0)) | (b.max(axis=0) < a.min(axis=0))):
+            return False
+    return True
+
+
 def hermite(p0: np.ndarray, h0: float, p1: np.ndarray, h1: float, step: float = 0.5) -> Polyline:
     """A cubic Hermite curve from pose (p0, h0) to pose (p1, h1), sampled about every ``step`` m."""
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from php_cli.world.builder import LANE_WIDTH, TownBuilder, arc
+from php_cli.world.lanes import URBAN_SPEED
 from php_cli.world.town import Junction
 
 ARM_DIRS = [np.array([1.0, 0.0]), np.array([0.0, 1.0]), np.array([-1.0, 0.0]), np.array([0.0, -1.0])]  # E N W S
@@ -67,7 +68,7 @@ def grid_town(
     lanes: int = 1,
     signalised: bool = True,
     crosswalks: bool = True,
-    speed_limit: float = 13.9,
+    speed_limit: float = URBAN_SPEED,
     split: str = "train",
     route_length: tuple[float, float] = (150.0, 500.0),
     builder: TownBuilder | None = None,

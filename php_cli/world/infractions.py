@@ -20,15 +20,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from php_cli.world import geometry as geo
+from php_cli.world.geometry import footprint, polygons_overlap
+from php_cli.world.pedestrians import body_kind
 from php_cli.world.routes import Route
-from php_cli.world.scene import SIGNAL_RED, body_kind
+from php_cli.world.scene import SIGNAL_RED
 from php_cli.world.town import Town
-from php_cli.world.traffic import footprint, polygons_overlap
 
 REPEAT_WINDOW = 5.0  # [s]
 DEVIATION = 30.0  # [m]
 BLOCKED_SPEED, BLOCKED_TIME = 0.1, 90.0  # [m/s], [s]
-PENALTY = {"pedestrian": 0.50, "vehicle": 0.60, "static": 0.65, "red_light": 0.70, "stop_sign": 0.80}
+# The leaderboard's stop-sign penalty (0.80) is left out: no town has stop signs (docs/deviations.md).
+PENALTY = {"pedestrian": 0.50, "vehicle": 0.60, "static": 0.65, "red_light": 0.70}
 
 
 @dataclass

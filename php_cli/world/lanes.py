@@ -15,6 +15,8 @@ from highway_env.road.lane import AbstractLane, LineType
 
 from php_cli.world import geometry as geo
 
+URBAN_SPEED = 13.9  # the urban speed limit, 50 km/h [m/s]
+
 LaneIndex = tuple[str, str, int]
 
 SAMPLE_STEP = 1.0  # spacing of the stored centre/edge polylines [m]
@@ -33,7 +35,7 @@ class PolylineLane(AbstractLane):
         width: float = AbstractLane.DEFAULT_WIDTH,
         line_types: tuple[int, int] | None = None,
         forbidden: bool = False,
-        speed_limit: float = 13.9,
+        speed_limit: float = URBAN_SPEED,
         priority: int = 0,
     ) -> None:
         self.centre = np.asarray(centre, dtype=float)

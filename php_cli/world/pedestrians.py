@@ -8,9 +8,11 @@ see walkers on their path as leaders and wait for them.
 from __future__ import annotations
 
 import numpy as np
+from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import RoadObject
 
 from php_cli.world.lights import PED_WALK
+from php_cli.world.scene import AGENT_OBSTACLE, AGENT_PEDESTRIAN, AGENT_VEHICLE
 from php_cli.world.town import Crosswalk, Town
 
 START_WINDOW = 3.0  # walkers only step off the kerb in the first seconds of the walk signal [s]
@@ -36,6 +38,13 @@ class Pedestrian(RoadObject):
             self.done = True
         else:
             self.position = self.position + d / dist * self.speed * dt
+
+
+def body_kind(obj) -> int:
+    """AGENT_* of a body on the road: a walker, a vehicle (anything that drives) or an obstacle."""
+    if isinstance(obj, Pedestrian):
+        return AGENT_PEDESTRIAN
+    return AGENT_VEHICLE if isinstance(obj, Vehicle) else AGENT_OBSTACLE
 
 
 class Pedestrians:

@@ -19,17 +19,6 @@ SIGNAL_NONE, SIGNAL_GREEN, SIGNAL_YELLOW, SIGNAL_RED = 0, 1, 2, 3
 SIGNAL_NAMES = ("none", "green", "yellow", "red")
 
 
-def body_kind(obj) -> int:
-    """AGENT_* of a body on the road: a walker, a vehicle (anything that drives) or an obstacle."""
-    from highway_env.vehicle.kinematics import Vehicle
-
-    from php_cli.world.pedestrians import Pedestrian
-
-    if isinstance(obj, Pedestrian):
-        return AGENT_PEDESTRIAN
-    return AGENT_VEHICLE if isinstance(obj, Vehicle) else AGENT_OBSTACLE
-
-
 @dataclass
 class LaneSet:
     """Lanes near the ego (ragged polylines, see the module docstring)."""

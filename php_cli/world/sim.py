@@ -20,7 +20,8 @@ from php_cli.world.driver import Driver, DriverParams
 from php_cli.world.expert import EgoVehicle, Expert
 from php_cli.world.infractions import InfractionMonitor
 from php_cli.world.lights import LightController
-from php_cli.world.pedestrians import Pedestrians
+from php_cli.world.pedestrians import Pedestrians, body_kind
+from php_cli.world.reservations import Reservations
 from php_cli.world.routes import Route, RoutePlanner
 from php_cli.world.scene import (
     SIGNAL_NONE,
@@ -28,7 +29,6 @@ from php_cli.world.scene import (
     CrosswalkSet,
     LaneSet,
     SceneState,
-    body_kind,
 )
 from php_cli.world.town import Town
 from php_cli.world.traffic import Traffic, TrafficConfig, build_claims, build_occupancy
@@ -69,6 +69,7 @@ class Episode:
             speed=0.0,
         )
         self.conflicts = conflicts_of(town)
+        self.reservations = Reservations(town, self.conflicts)
         self.expert = Expert(town, self.route, self.driver_for(DriverParams(speed_factor=0.9)))
         self.ego.path = self.expert.path
         self.ego.expert = self.expert
@@ -101,7 +102,8 @@ class Episode:
             self.walkers.update(self.lights, self.ego.position, dt)
         walkers = self.walkers.walkers if self.walkers else []
         vehicles = [*self.traffic.cars, self.ego]
-        occ = build_occupancy(self.town, vehicles, walkers, self.lights.walls, self.lights.state)
+        self.reservations.update(vehicles, self.t)
+        occ = build_occupancy(self.town, vehicles, walkers, self.lights.walls, self.lights.state, self.reservations)
         claims = build_claims(self.town, vehicles)
         self.traffic.act(occ, claims, self.t, self.ego.position, self.steps)
         expert_action = self.expert.act(self.ego, occ, claims)

@@ -96,21 +96,3 @@ class Town:
 
     def lane(self, lane_id: int) -> LaneRecord:
         return self.network.records[lane_id]
-
-    def summary(self) -> dict:
-        """The facts ``php towns`` prints."""
-        from php_cli.world.routes import RoutePlanner
-
-        kinds = [j.kind for j in self.junctions]
-        return {
-            "name": self.name,
-            "split": self.split,
-            "lanes": len(self.lanes),
-            "lane_km": round(sum(r.length for r in self.lanes) / 1000.0, 2),
-            "junctions": sum(k != "merge" for k in kinds),
-            "signalised_junctions": kinds.count("signalised"),
-            "roundabouts": kinds.count("roundabout"),
-            "two_way_roads": self.two_way_roads,
-            "max_route_km": round(RoutePlanner(self).longest_route_length() / 1000.0, 2),
-            "description": self.description,
-        }

@@ -18,6 +18,8 @@ from highway_env.vehicle.kinematics import Vehicle
 
 from php_cli.world import geometry as geo
 from php_cli.world.driver import DriverParams, LanePath, Occupancy
+from php_cli.world.geometry import footprint, polygons_overlap
+from php_cli.world.reservations import Reservations
 from php_cli.world.scene import SIGNAL_RED, SIGNAL_YELLOW
 from php_cli.world.town import Town
 
@@ -76,8 +78,16 @@ class Car(Vehicle):
 
 
 def _extend(path: LanePath, town: Town, rng: np.random.Generator, metres: float = 150.0) -> None:
-    while path.remaining(town) < metres:
+    """Random successors until the path runs ``metres`` ahead and does not end inside a junction
+    (so a passage is whole when it is reserved); never round a junction's lanes twice."""
+    while path.remaining(town) < metres or town.lane(path.lanes[-1]).junction:
         succ = town.lane(path.lanes[-1]).successors
+        run: list[int] = []
+        for lid in reversed(path.lanes):
+            if not town.lane(lid).junction:
+                break
+            run.append(lid)
+        succ = [s for s in succ if s not in run]
         if not succ:
             break
         path.lanes.append(int(succ[rng.integers(len(succ))]))
@@ -228,37 +238,13 @@ class Traffic:
                         c.crashed_at = t
 
 
-def footprint(obj) -> np.ndarray:
-    """Corners (4, 2) of a body's footprint, counter-clockwise from front-left."""
-    c, s = math.cos(obj.heading), math.sin(obj.heading)
-    hl, hw = obj.LENGTH / 2, obj.WIDTH / 2
-    x, y = float(obj.position[0]), float(obj.position[1])
-    return np.array([
-        [x + c * hl - s * hw, y + s * hl + c * hw],
-        [x - c * hl - s * hw, y - s * hl + c * hw],
-        [x - c * hl + s * hw, y - s * hl - c * hw],
-        [x + c * hl + s * hw, y + s * hl - c * hw],
-    ])
-
-
 def boxes_overlap(a, b) -> bool:
-    """Separating-axis test of two bodies' footprints."""
+    """Whether two bodies' footprints overlap."""
     return polygons_overlap(footprint(a), footprint(b))
 
 
-def polygons_overlap(pa: np.ndarray, pb: np.ndarray) -> bool:
-    """Separating-axis test of two convex polygons (vertices in order)."""
-    for poly in (pa, pb):
-        edges = np.concatenate([poly[1:], poly[:1]]) - poly
-        normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
-        a = pa @ normals.T
-        b = pb @ normals.T
-        if np.any((a.max(axis=0) < b.min(axis=0)) | (b.max(axis=0) < a.min(axis=0))):
-            return False
-    return True
-
-
-def build_occupancy(town: Town, vehicles: list, walkers: list, walls: list, light_state: np.ndarray) -> Occupancy:
+def build_occupancy(town: Town, vehicles: list, walkers: list, walls: list, light_state: np.ndarray,
+                    reservations: Reservations) -> Occupancy:
     """Index this step's vehicles by lane, the closed stop lines (the red/yellow walls) by the lanes they end."""
     on_lane: dict[int, list] = {}
     for v in vehicles:
@@ -287,7 +273,7 @@ def build_occupancy(town: Town, vehicles: list, walkers: list, walls: list, ligh
             for lane in w.head.lanes:
                 wall[lane] = "red" if state == SIGNAL_RED else "yellow"
     xy = np.array([w.position for w in walkers], float).reshape(-1, 2)
-    return Occupancy(town, on_lane, wall, xy, list(vehicles))
+    return Occupancy(town, on_lane, wall, xy, list(vehicles), reservations)
 
 
 def build_claims(town: Town, movers: list, horizon: float = 150.0) -> dict[int, list]:

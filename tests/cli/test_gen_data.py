@@ -210,7 +210,7 @@ def test_bad_input_is_one_error_line_and_writes_nothing(tmp_path, no_simulation)
         (["--image-size", "0x32"], "--image-size: must be positive, not 0x32"),
         (["--image-size", "big"], "--image-size: 'big' is not W or WxH"),
         (["--num-shards", "2", "--shard-index", "2"], "--shard-index: 2 is not in 0..1"),
-        (["--resume", "--overwrite"], "--resume and --overwrite exclude each other"),
+        (["--resume", "--overwrite"], "--resume: cannot be combined with overwrite"),
         (["--config", corrupt], f"{corrupt}: not valid JSON (Expecting property name enclosed in double quotes"),
         (["--config", listed], f"{listed}: not a JSON object"),
         (["--config", unknown_key], f"{unknown_key}: unknown key 'frame'; known keys: "),
@@ -225,7 +225,7 @@ def test_bad_input_is_one_error_line_and_writes_nothing(tmp_path, no_simulation)
         assert result.stdout == ""
         assert not out.exists()
     missing = gen("--frames", "2")
-    assert missing.exit_code == 2 and missing.stderr == "Error: -o/--out: missing; name the output dataset folder\n"
+    assert missing.exit_code == 2 and missing.stderr == "Error: -o/--output: missing; name the output dataset folder\n"
 
 
 def test_non_empty_output_needs_overwrite_or_resume(tmp_path, no_simulation):

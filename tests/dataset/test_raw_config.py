@@ -36,7 +36,7 @@ def test_round_trip_through_json():
         ({"pedestrians": 1}, "pedestrians", "true or false"),
         ({"traffic": {"dens": 1}}, "traffic.dens", "unknown key"),
         ({"traffic": 3}, "traffic", "must be an object"),
-        ({"towns": 3}, "towns", "list of names"),
+        ({"towns": 3}, "towns", "must be a list or a comma-separated string"),
         ({"image_size": "big"}, "image_size", "W or WxH"),
     ],
 )

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import pytest
 
+from php_cli.dataset.config_io import ConfigError
 from php_cli.label.config import LabelConfig
 
 
 def test_defaults_are_the_papers():
-    cfg = LabelConfig().validate()
+    cfg = LabelConfig()
+    cfg.check()
     assert cfg.bev_range == (-20.0, -30.0, 40.0, 30.0)
     assert (cfg.nd, cfg.np, cfg.points_per_edge) == (30, 20, 10)
     assert (cfg.plan_distance, cfg.signal_distance) == (40.0, 30.0)
@@ -25,26 +27,35 @@ def test_dict_round_trip():
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "message"),
+    ("kwargs", "key", "message"),
     [
-        (dict(bev_range=(40, -30, -20, 30)), "bev_range is empty"),
-        (dict(bev_range=(-20, 5, 40, 5)), "bev_range is empty"),
-        (dict(bev_range=(5, -30, 40, 30)), "must contain the ego"),
-        (dict(bev_range=(-20, -30, 40)), "4 finite numbers"),
-        (dict(np=7), "np must be an even integer >= 4"),
-        (dict(np=2), "np must be an even integer >= 4"),
-        (dict(nd=0), "nd must be an integer >= 1"),
-        (dict(plan_distance=0.0), "plan_distance must be positive"),
-        (dict(plan_distance=-5.0), "plan_distance must be positive"),
-        (dict(signal_distance=0.0), "signal_distance must be positive"),
-        (dict(min_length=-1.0), "min_length must be >= 0"),
+        (dict(bev_range=(40, -30, -20, 30)), "bev_range", "is empty"),
+        (dict(bev_range=(-20, 5, 40, 5)), "bev_range", "is empty"),
+        (dict(bev_range=(5, -30, 40, 30)), "bev_range", "must contain the ego"),
+        (dict(bev_range=(-20, -30, 40)), "bev_range", "4 finite numbers"),
+        (dict(np=7), "np", "must be an even integer >= 4"),
+        (dict(np=2), "np", "must be an even integer >= 4"),
+        (dict(nd=0), "nd", "must be an integer >= 1"),
+        (dict(plan_distance=0.0), "plan_distance", "must be positive"),
+        (dict(plan_distance=-5.0), "plan_distance", "must be positive"),
+        (dict(signal_distance=0.0), "signal_distance", "must be positive"),
+        (dict(min_length=-1.0), "min_length", "must be >= 0"),
     ],
 )
-def test_bad_values_are_named(kwargs, message):
-    with pytest.raises(ValueError, match=message):
-        LabelConfig(**kwargs).validate()
+def test_bad_values_are_named(kwargs, key, message):
+    with pytest.raises(ConfigError, match=message) as e:
+        LabelConfig(**kwargs).check()
+    assert e.value.key == key
 
 
-def test_unknown_keys_are_an_error():
-    with pytest.raises(ValueError, match="unknown label config keys: n_points"):
+def test_from_dict_checks_types_and_keys():
+    with pytest.raises(ConfigError, match="unknown key; known keys: bev_range, min_length, nd, np") as e:
         LabelConfig.from_dict({"n_points": 20})
+    assert e.value.key == "n_points"
+    with pytest.raises(ConfigError, match="must be a whole number") as e:
+        LabelConfig.from_dict({"nd": 2.5})
+    assert e.value.key == "nd"
+    with pytest.raises(ConfigError, match="must be 4 values") as e:
+        LabelConfig.from_dict({"bev_range": [1, 2]})
+    with pytest.raises(ConfigError, match="must be an integer >= 1"):  # from_dict checks the values too
+        LabelConfig.from_dict({"nd": 0})

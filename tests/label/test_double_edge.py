@@ -199,6 +199,24 @@ def test_the_piece_nearest_the_ego_is_kept(sb):
     np.testing.assert_allclose(lb.points[0, :10, 0], np.linspace(40, -10, 10), atol=1e-4)
 
 
+@pytest.mark.parametrize("ego_heading", [0.0, 0.7, -2.5])
+def test_dir_is_a_heading_within_90_degrees_of_the_egos(sb, ego_heading):
+    """Straight 20 m lanes at 0, +-85, +-95, 105 and 175 degrees to the ego's heading: dir = 1 up to 90."""
+    angles = [0.0, 85.0, -85.0, 95.0, -95.0, 105.0, 175.0]
+    c, s = np.cos(ego_heading), np.sin(ego_heading)
+    ego_xy = np.array([3.0, -4.0])
+    lanes = []
+    for k, deg in enumerate(angles):
+        centre = np.array([15.0, -24.0 + 8.0 * k])  # ego frame, inside the BEV box
+        u = np.array([np.cos(np.radians(deg)), np.sin(np.radians(deg))])
+        ends = [centre - 10.0 * u, centre + 10.0 * u]
+        world = [ego_xy + np.array([c * x - s * y, s * x + c * y]) for x, y in ends]
+        lanes.append(sb.lane(k, sb.straight(*world)))
+    lb = label_scene(sb.scene(lanes, ego=(*ego_xy, ego_heading)), CFG)
+    dirs = {int(i): int(d) for i, d, v in zip(lb.lane_id, lb.dir, lb.valid, strict=True) if v}
+    assert dirs == {0: 1, 1: 1, 2: 1, 3: 0, 4: 0, 5: 0, 6: 0}
+
+
 def test_tiny_and_absent_lanes(sb):
     lanes = [sb.lane(1, sb.straight((39.6, 0), (50, 0))), sb.lane(2, np.array([[0.0, 0.0]]))]
     lb = label_scene(sb.scene(lanes), CFG)  # 0.4 m in view is under min_length; one point is no lane

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from highway_env.vehicle.objects import Obstacle
 
 from php_cli.world.driver import DriverParams, LanePath
-from php_cli.world.infractions import REPEAT_WINDOW, InfractionMonitor, Infractions
+from php_cli.world.infractions import PENALTY, REPEAT_WINDOW, InfractionMonitor, Infractions
 from php_cli.world.pedestrians import Pedestrian
-from php_cli.world.scene import SIGNAL_GREEN, SIGNAL_RED
+from php_cli.world.scene import SIGNAL_GREEN, SIGNAL_RED, SIGNAL_YELLOW
 from php_cli.world.traffic import Car
 from tests.world.conftest import empty_episode, place
 
@@ -48,30 +49,62 @@ def test_no_collision_when_apart(small_grid):
     assert mon.check_collisions(ep.ego, [car], t=0.0) == []
 
 
-def head_and_approach(town):
-    head = town.signal_heads[0]
-    lane = town.lane(head.lanes[0])
-    return head, lane
+def drive_across(town, state: int, lateral: float = 0.0, reverse: bool = False) -> int:
+    """Red lights counted while the ego's front bumper drives straight across head 0's stop line.
 
-
-def cross_stop_line(town, state: int) -> int:
+    The front moves in 1 m steps from 2.5 m before the line to 3.5 m beyond it, ``lateral``
+    metres to the left of the line's centre. ``reverse``: the ego faces the other way and
+    crosses from beyond to before (driving the approach the wrong way). Every other head is green.
+    """
     ep = empty_episode(town)
-    head, lane = head_and_approach(town)
+    head = town.signal_heads[0]
     ep.lights.state[:] = SIGNAL_GREEN
     ep.lights.state[head.id] = state
-    s0 = lane.length - 4.0
-    place(ep.ego, lane.lane.position(s0, 0.0), lane.lane.heading_at(s0), speed=5.0)
+    along = np.array([np.cos(head.heading), np.sin(head.heading)])  # the approach's driving direction
+    left = np.array([-along[1], along[0]])
+    fronts = [head.position + lateral * left + (k - 2.5) * along for k in range(7)]
+    heading = head.heading + np.pi if reverse else head.heading
+    if reverse:
+        fronts.reverse()
+    facing = np.array([np.cos(heading), np.sin(heading)])
+    half = ep.ego.LENGTH / 2
+    place(ep.ego, fronts[0] - half * facing, heading, speed=5.0)
     mon = InfractionMonitor(town, ep.route, ep.ego)
-    for k in range(1, 8):  # front bumper moves from 1.6 m before the line to beyond it
-        s = s0 + k
-        place(ep.ego, lane.lane.position(s, 0.0), lane.lane.heading_at(s), speed=5.0)
+    for k, front in enumerate(fronts[1:], start=1):
+        place(ep.ego, front - half * facing, heading, speed=5.0)
         mon.check_red_light(ep.ego, ep.lights, t=0.1 * k)
     return mon.inf.red_light
 
 
-def test_red_light_detected_only_at_red(small_grid):
-    assert cross_stop_line(small_grid, SIGNAL_RED) == 1
-    assert cross_stop_line(small_grid, SIGNAL_GREEN) == 0
+def test_red_light_needs_red_a_forward_crossing_and_the_line_itself(small_grid):
+    head = small_grid.signal_heads[0]
+    assert head.width == 3.5  # one 3.5 m lane: the line reaches 1.75 m either side of its centre
+    assert drive_across(small_grid, SIGNAL_RED) == 1
+    assert drive_across(small_grid, SIGNAL_GREEN) == 0
+    assert drive_across(small_grid, SIGNAL_YELLOW) == 0  # yellow is not red (leaderboard 1.0)
+    # Over the stop line the wrong way (from the junction side, facing the approach): not running it.
+    assert drive_across(small_grid, SIGNAL_RED, reverse=True) == 0
+    # Across the line near its end (1.5 m from the centre) counts; beside it (2.25 m) does not.
+    assert drive_across(small_grid, SIGNAL_RED, lateral=1.5) == 1
+    assert drive_across(small_grid, SIGNAL_RED, lateral=-1.5) == 1
+    assert drive_across(small_grid, SIGNAL_RED, lateral=2.25) == 0
+    assert drive_across(small_grid, SIGNAL_RED, lateral=-2.25) == 0
+
+
+def test_red_light_event_names_the_head(small_grid):
+    ep = empty_episode(small_grid)
+    head = small_grid.signal_heads[0]
+    ep.lights.state[:] = SIGNAL_RED
+    along = np.array([np.cos(head.heading), np.sin(head.heading)])
+    half = ep.ego.LENGTH / 2
+    place(ep.ego, head.position - 0.5 * along - half * along, head.heading)
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    place(ep.ego, head.position + 0.5 * along - half * along, head.heading)
+    assert mon.check_red_light(ep.ego, ep.lights, t=1.234) is True
+    assert mon.inf.events == [{"t": 1.23, "kind": "red_light", "head": head.id}]
+    # Standing beyond the line afterwards is no second run.
+    assert mon.check_red_light(ep.ego, ep.lights, t=1.5) is False
+    assert mon.inf.red_light == 1
 
 
 def test_off_lane_and_wrong_way(small_grid):
@@ -117,12 +150,76 @@ def test_route_progress_and_deviation(small_grid):
     assert mon.deviated
 
 
-def test_infraction_score_penalties():
+@pytest.mark.parametrize(
+    ("kind", "count", "expected"),
+    [("pedestrian", 1, 0.50), ("vehicle", 1, 0.60), ("static", 1, 0.65), ("static", 2, 0.4225), ("vehicle", 3, 0.216)],
+)
+def test_each_collision_penalty(kind, count, expected):
+    """CARLA leaderboard 1.0 (DESIGN.md section 6): pedestrian 0.50, vehicle 0.60, static 0.65, per collision."""
     inf = Infractions()
-    inf.collisions["vehicle"] = 1
-    inf.collisions["pedestrian"] = 1
-    inf.red_light = 1
-    assert np.isclose(inf.score(), 0.6 * 0.5 * 0.7)
+    inf.collisions[kind] = count
+    assert inf.score() == pytest.approx(expected, abs=1e-12)
+
+
+def test_red_light_and_lane_penalties():
+    assert Infractions().score() == 1.0
+    assert Infractions(red_light=1).score() == pytest.approx(0.70)
+    assert Infractions(red_light=2).score() == pytest.approx(0.49)
+    # x (1 - pct/100) for the share of distance off-lane or wrong-way: 30 of 200 m is 15 %, 50 of 200 m 25 %.
+    assert Infractions(off_lane_m=30.0, driven_m=200.0).score() == pytest.approx(0.85)
+    assert Infractions(wrong_way_m=30.0, driven_m=200.0).score() == pytest.approx(0.85)
+    assert Infractions(off_lane_m=30.0, wrong_way_m=20.0, driven_m=200.0).score() == pytest.approx(0.75)
+    assert Infractions(off_lane_m=250.0, driven_m=200.0).score() == 0.0  # at most 100 %
+    assert Infractions(off_lane_m=0.0, driven_m=0.0).score() == 1.0  # nothing driven: no lane factor
+
+
+def test_penalties_multiply():
+    inf = Infractions(red_light=1, off_lane_m=50.0, driven_m=200.0)
+    inf.collisions.update(pedestrian=1, vehicle=1, static=1)
+    assert inf.score() == pytest.approx(0.50 * 0.60 * 0.65 * 0.70 * 0.75)  # 0.102375
+
+
+def test_no_stop_sign_penalty():
+    """No town has stop signs (DESIGN.md section 1: priority junctions and lights), so the leaderboard's
+    0.80 stop-sign penalty has nothing to detect and is not defined (docs/deviations.md)."""
+    assert set(PENALTY) == {"pedestrian", "vehicle", "static", "red_light"}
+
+
+@pytest.mark.parametrize(("offset_deg", "expected"), [(0, "ok"), (85, "ok"), (-85, "ok"), (95, "wrong_way"),
+                                                        (-95, "wrong_way"), (180, "wrong_way")])  # fmt: skip
+def test_wrong_way_is_more_than_90_degrees_from_the_lane(small_grid, offset_deg, expected):
+    ep = empty_episode(small_grid)
+    rec, xy, h = straight_lane(small_grid)
+    place(ep.ego, rec.lane.position(38.0, 0.0), h + np.radians(offset_deg))
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    place(ep.ego, xy, h + np.radians(offset_deg))  # 2 m along the lane
+    assert mon.check_lane(ep.ego) == expected
+    assert mon.inf.wrong_way_m == pytest.approx(2.0 if expected == "wrong_way" else 0.0, abs=1e-3)
+    assert mon.inf.off_lane_m == 0.0 and mon.inf.driven_m == pytest.approx(2.0, abs=1e-3)
+
+
+def test_one_agreeing_lane_under_the_ego_is_enough(small_grid):
+    """On the centre line of a 1+1 road both lanes lie under the ego; facing either one is fine."""
+    ep = empty_episode(small_grid)
+    rec, _xy, h = straight_lane(small_grid)
+    boundary = rec.lane.position(40.0, 1.75)  # the opposite lane lies left of this one
+    ids, _s, _h = small_grid.network.lanes_under(boundary, margin=0.3)
+    assert len(ids) == 2
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    for heading in (h, h + np.pi):
+        place(ep.ego, boundary, heading)
+        assert mon.check_lane(ep.ego) == "ok"
+
+
+def test_off_lane_just_beyond_the_margin(small_grid):
+    """The ego's centre counts as on the lane up to 0.3 m beyond its edge; the road here is 1+1 lanes."""
+    ep = empty_episode(small_grid)
+    rec, _xy, h = straight_lane(small_grid)
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    place(ep.ego, rec.lane.position(40.0, -1.75 - 0.2), h)  # right edge + 0.2 m
+    assert mon.check_lane(ep.ego) == "ok"
+    place(ep.ego, rec.lane.position(40.0, -1.75 - 0.5), h)
+    assert mon.check_lane(ep.ego) == "off_lane"
 
 
 def test_lanes_within_matches_a_scan_of_every_segment(small_grid):

@@ -10,7 +10,7 @@ import shapely
 
 from php_cli.world import geometry as geo
 from php_cli.world.routes import RoutePlanner
-from php_cli.world.towns import BUILDERS, TOWN_NAMES, eval_towns, get_town, train_towns
+from php_cli.world.towns import BUILDERS, TOWN_NAMES, eval_towns, get_town, summary, train_towns
 from php_cli.world.towns.kit import bulb, rounded
 
 
@@ -174,12 +174,12 @@ def test_signalised_junctions_phase_per_approach(town):
 
 def test_eval_town():
     city = get_town("city")
-    s = city.summary()
+    s = summary(city)
     assert city.split == "eval"
     assert s["signalised_junctions"] >= 9 and s["roundabouts"] >= 1
     assert s["max_route_km"] >= 1.5
     assert city.route_length == (300.0, 900.0)
-    assert max(r.speed_limit for r in city.lanes) <= 13.9 + 1e-9
+    assert max(r.speed_limit for r in city.lanes) <= 50.0 / 3.6 + 0.05  # an urban 50 km/h
     two_lane = [r for r in city.lanes if not r.junction and r.left_neighbour is not None]
     assert two_lane, "city roads have two lanes per direction"
     for j in city.junctions:

@@ -2,7 +2,8 @@
 
 Each town is a module-level ``build`` function (one module per town or a few related
 ones) returning a :class:`~php_cli.world.town.Town`; :func:`get_town` builds a town once
-per process. ``TOWN_NAMES`` is the stable order every listing uses.
+per process. ``TOWN_NAMES`` is the stable order every listing uses; :func:`summary` gives
+the facts ``php towns`` prints.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from functools import lru_cache
 
+from php_cli.world.routes import RoutePlanner
 from php_cli.world.town import Town
 from php_cli.world.towns import city, highways, rural, urban
 
@@ -47,4 +49,21 @@ def eval_towns() -> list[str]:
     return [n for n in TOWN_NAMES if get_town(n).split == "eval"]
 
 
-__all__ = ["TOWN_NAMES", "get_town", "train_towns", "eval_towns"]
+def summary(town: Town) -> dict:
+    """The facts ``php towns`` prints about ``town`` (lengths in km)."""
+    kinds = [j.kind for j in town.junctions]
+    return {
+        "name": town.name,
+        "split": town.split,
+        "lanes": len(town.lanes),
+        "lane_km": round(sum(r.length for r in town.lanes) / 1000.0, 2),
+        "junctions": sum(k != "merge" for k in kinds),
+        "signalised_junctions": kinds.count("signalised"),
+        "roundabouts": kinds.count("roundabout"),
+        "two_way_roads": town.two_way_roads,
+        "max_route_km": round(RoutePlanner(town).longest_route_length() / 1000.0, 2),
+        "description": town.description,
+    }
+
+
+__all__ = ["TOWN_NAMES", "get_town", "train_towns", "eval_towns", "summary"]

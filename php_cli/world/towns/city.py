@@ -1,7 +1,7 @@
 """``city``, the held-out evaluation town (the paper's Town05 role).
 
 A 3x3 grid of signalised 4-way junctions, 180 m apart, joined by two-way roads with
-two lanes each way at 13.9 m/s, crosswalks on every arm. A roundabout sits off the
+two lanes each way at the urban limit (50 km/h), crosswalks on every arm. A roundabout sits off the
 middle of the west and the east side, each tied to the grid's corners by L-shaped
 roads; U-loops and U-turn bulbs close the remaining outer arms, so traffic circulates
 forever and routes of 1-2 km fit.
@@ -10,11 +10,12 @@ forever and routes of 1-2 km fit.
 from __future__ import annotations
 
 from php_cli.world.builder import TownBuilder
+from php_cli.world.lanes import URBAN_SPEED
 from php_cli.world.town import Town
 from php_cli.world.towns.kit import Layout
 
 BLOCK = 180.0  # junction spacing [m]
-SPEED = 13.9  # [m/s]
+SPEED = URBAN_SPEED  # [m/s]
 SETBACK = 15.0  # stop line from the junction centre [m]
 RING = 22.0  # roundabout ring radius [m]
 

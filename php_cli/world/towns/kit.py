@@ -29,6 +29,7 @@ import shapely
 
 from php_cli.world import geometry as geo
 from php_cli.world.builder import LANE_WIDTH, RoadHandle, TownBuilder, arc
+from php_cli.world.lanes import URBAN_SPEED
 
 W = LANE_WIDTH  # [m]
 ARC_STEP = 0.5  # vertex spacing of arcs [m]; fine, so offset lanes of consecutive pieces meet closely
@@ -151,7 +152,7 @@ class Node:
     major: tuple[float, ...] | None = None  # priority: outward headings of the major arms [deg, 0 = east, ccw]
     crosswalks: bool = False  # signalised: zebra crossings on every arm
     ring: float = 0.0  # roundabout: ring radius [m]
-    ring_speed: float = 13.9  # roundabout speed cap [m/s]
+    ring_speed: float = URBAN_SPEED  # roundabout speed cap [m/s]
     bulb: tuple[float, float] | None = None  # uturn: (swing radius, loop radius) [m]
     bulb_junction: bool = True  # uturn: the bulb is a junction lane (False: an ordinary road)
 
@@ -193,7 +194,7 @@ class Layout:
         self.nodes[name] = Node(name, np.asarray(xy, dtype=float), kind, setback, **opts)
         return self.nodes[name]
 
-    def edge(self, a: str, b: str, lanes: int = 1, back: int = 1, speed: float = 13.9, **opts) -> Edge:
+    def edge(self, a: str, b: str, lanes: int = 1, back: int = 1, speed: float = URBAN_SPEED, **opts) -> Edge:
         e = Edge(a, b, lanes, back, speed, **opts)
         self.edges.append(e)
         return e
@@ -339,7 +340,7 @@ class Layout:
         pose = np.array([a.mouth[0], a.mouth[1], a.out + math.pi])
         ref = geo.from_frame(bulb(n * W / 2, r1, r2), pose)
         j = b.junction("priority", ref.mean(axis=0), r2 + n * W) if node.bulb_junction else None
-        speed = min(b.records[a.incoming[0]].speed_limit, 13.9)
+        speed = min(b.records[a.incoming[0]].speed_limit, URBAN_SPEED)
         h = b.road(f"{node.name}.u", f"{node.name}.v", ref, n, 0, speed, junction=j)
         b.link_roads(a.incoming, h.fwd)
         b.link_roads(h.fwd, a.outgoing)

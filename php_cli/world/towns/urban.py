@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from php_cli.world.builder import TownBuilder
+from php_cli.world.lanes import URBAN_SPEED
 from php_cli.world.town import Town
 from php_cli.world.towns.kit import Layout
 
-CITY = 13.9  # [m/s]
+CITY = URBAN_SPEED  # [m/s]
 ARTERIAL = 16.7  # [m/s]
 
 

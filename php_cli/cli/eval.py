@@ -1,0 +1,277 @@
+"""``php eval``: closed-loop driving over a route suite (DS / RC / IS), merging slices, open loop."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from php_cli.cli.common import AtLeast, BadInput, echo_warnings, emit, overwrite_option, resume_option, workers_option
+from php_cli.cli.config import config_options, resolve_config
+from php_cli.dataset.format import DatasetError
+from php_cli.evaluate import closed_loop as cl
+from php_cli.evaluate.scoring import COUNTED_KINDS, summarise
+from php_cli.evaluate.suites import SuiteError, load_suite
+
+SUMMARY_KEYS = ("DS", "RC", "IS", "routes", "suite_routes", "complete")
+
+
+def _checkpoint_path(value: str) -> str:
+    from php_cli.model.checkpoint import checkpoint_from_stdin
+
+    return checkpoint_from_stdin(sys.stdin.read()) if value == "-" else value
+
+
+def checkpoint_identity(path: str) -> dict[str, Any]:
+    """Path, size and content hash of a checkpoint (resume and merge compare them)."""
+    p = Path(path)
+    digest = hashlib.sha256()
+    with p.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return {"path": str(p.resolve()), "bytes": p.stat().st_size, "sha256": digest.hexdigest()[:16]}
+
+
+def _is_empty(out: Path) -> bool:
+    return not out.exists() or (out.is_dir() and not any(out.iterdir()))
+
+
+def _prepare_output(out: Path, identity: dict[str, Any], resume: bool, overwrite: bool) -> bool:
+    """Check OUT against the run; True when it must be replaced (nothing is changed here)."""
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"-o/--output {out}: exists and is not a folder")
+    if _is_empty(out):
+        return False
+    if resume:
+        have = _read_run(out)
+        if _comparable(have) != _comparable(identity):
+            raise BadInput(f"{out}: holds a run of another suite, agent, checkpoint or config; --resume continues "
+                           "only the same run (use another folder or --overwrite)")  # fmt: skip
+        return False
+    if overwrite:
+        return True
+    raise BadInput(f"{out}: not empty; use --resume to continue its run or --overwrite to replace it")
+
+
+def _read_run(out: Path) -> dict[str, Any]:
+    try:
+        run = json.loads((out / "run.json").read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise BadInput(f"{out / 'run.json'}: not a php eval run ({e.__class__.__name__}: {e})") from None
+    if not isinstance(run, dict) or run.get("format") != cl.RUN_FORMAT:
+        raise BadInput(f"{out / 'run.json'}: not a php eval run")
+    return run
+
+
+def _comparable(run: dict[str, Any]) -> dict[str, Any]:
+    """What two slices of one evaluation share (the suite's source path may differ between machines)."""
+    suite = {k: v for k, v in run["suite"].items() if k != "source"}
+    ckpt = {k: v for k, v in (run.get("checkpoint") or {}).items() if k != "path"}
+    agent = {k: v for k, v in run["agent"].items() if k != "checkpoint"}
+    return {"suite": suite, "agent": agent, "checkpoint": ckpt, "config": run["config"]}
+
+
+def table(summary: dict[str, Any], title: str) -> str:
+    """The results table (per town and overall) and the infraction, end and latency lines."""
+    lines = [title, f"{'town':<16s} {'routes':>6s} {'DS':>7s} {'RC':>7s} {'IS':>6s}"]
+    for town, s in summary["towns"].items():
+        lines.append(f"{town:<16s} {s['routes']:6d} {s['DS']:7.2f} {s['RC']:7.2f} {s['IS']:6.3f}")
+    lines.append(f"{'all':<16s} {summary['routes']:6d} {summary['DS']:7.2f} {summary['RC']:7.2f} {summary['IS']:6.3f}")
+    inf = summary["infractions"]
+    lines.append("infractions: " + ", ".join(f"{k} {inf[k]}" for k in COUNTED_KINDS)
+                 + f"; off-lane/wrong-way {summary['lane_pct_mean']:.2f} % of distance (mean)")  # fmt: skip
+    lines.append("ends: " + ", ".join(f"{k} {v}" for k, v in summary["ends"].items()))
+    lat = summary["latency"]
+    if lat["mean_ms"]:
+        stages = ", ".join(f"{k} {v:.1f} ms" for k, v in lat["mean_ms"].items())
+        fps = f"{lat['fps']:.1f}" if lat["fps"] else "-"
+        lines.append(f"latency per agent step: {stages}; agent FPS {fps} (model + interpreter + MPC)")
+    if not summary["complete"]:
+        lines.append(f"partial: {summary['routes']} of {summary['suite_routes']} routes")
+    return "\n".join(lines)
+
+
+def write_summary(out: Path, run: dict[str, Any], records: dict[int, dict[str, Any]]) -> dict[str, Any]:
+    """``summary.json`` and ``summary.png`` of every record in ``out``; the summary."""
+    from php_cli.evaluate.summary import save_summary_png
+
+    figures = summarise(list(records.values()), run["suite"]["routes"])
+    summary = {**{k: figures[k] for k in SUMMARY_KEYS}, "suite": run["suite"], "agent": run["agent"],
+               "checkpoint": run["checkpoint"], "config": run["config"],
+               **{k: v for k, v in figures.items() if k not in SUMMARY_KEYS}}  # fmt: skip
+    cl.write_json_atomic(out / "summary.json", summary)
+    save_summary_png(list(records.values()), out / "summary.png")
+    return summary
+
+
+def _result_line(out: Path, summary: dict[str, Any]) -> dict[str, Any]:
+    lat = summary["latency"]
+    return {"out": str(out), "summary": str(out / "summary.json"), "suite": summary["suite"]["name"],
+            "agent": summary["agent"]["kind"], **{k: summary[k] for k in SUMMARY_KEYS}, "fps": lat["fps"],
+            "wall_s": round(summary["wall_s"], 1)}  # fmt: skip
+
+
+def run_merge(dirs: tuple[str, ...], output: str | None, overwrite: bool) -> None:
+    if not output:
+        raise BadInput("--merge: name the merged run's folder with -o/--output")
+    if len(dirs) < 1:
+        raise BadInput("--merge: name the run folders to join (php eval --merge OUT1 OUT2 -o OUT)")
+    out = Path(output)
+    runs = [(Path(d), _read_run(Path(d))) for d in dirs]
+    first = runs[0][1]
+    records: dict[int, dict[str, Any]] = {}
+    for d, run in runs:
+        if _comparable(run) != _comparable(first):
+            raise BadInput(f"{d}: another suite, agent, checkpoint or config than {runs[0][0]}; cannot merge")
+        try:
+            got = cl.load_records(d)
+        except ValueError as e:
+            raise BadInput(str(e)) from None
+        for i, rec in got.items():
+            if i in records and (records[i]["outcome"], records[i]["scores"]) != (rec["outcome"], rec["scores"]):
+                raise BadInput(f"{d}: route {i} differs from the same route in another folder")
+            records.setdefault(i, rec)
+    if out.resolve() in [d.resolve() for d, _ in runs]:
+        raise BadInput(f"-o/--output {out}: must not be one of the folders merged")
+    if not _is_empty(out):
+        if not overwrite:
+            raise BadInput(f"{out}: not empty; use --overwrite to replace it")
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cl.write_json_atomic(out / "run.json", first)
+    for i, rec in records.items():
+        cl.write_json_atomic(cl.route_path(out, i), rec)
+    summary = write_summary(out, first, records)
+    click.echo(table(summary, f"merged {len(dirs)} runs: {summary['suite']['name']}"), err=True)
+    emit(_result_line(out, summary))
+
+
+def run_open_loop_cli(labelled: str, checkpoint: str | None, device: str, frames: int | None) -> None:
+    from php_cli.evaluate.open_loop import format_table, run_open_loop
+    from php_cli.label.reader import LabelledDataset
+    from php_cli.model.inference import Predictor
+
+    if not checkpoint:
+        raise BadInput("--open-loop: needs --checkpoint CKPT (or - to read it from stdin)")
+    try:
+        predictor = Predictor.load(_checkpoint_path(checkpoint), device=device)
+        dataset = LabelledDataset(labelled)
+        result = run_open_loop(predictor, dataset, frames=frames)
+    except DatasetError as e:
+        raise BadInput(str(e)) from None
+    click.echo(format_table(result), err=True)
+    emit(result)
+
+
+@click.command(name="eval")
+@click.argument("merge_dirs", nargs=-1, type=str, metavar="[RUN]...")
+@click.option("--agent", "agent_kind", type=str, default=None, metavar="php|privileged|autopilot",
+              help="Who drives: the network (php), the ground-truth double-edge (privileged), the expert (autopilot).")
+@click.option("--checkpoint", type=str, default=None, help="The php agent's checkpoint (- reads php train's line).")
+@click.option("--suite", type=str, default=None, help="Route suite: short, long, routes42, or a suite JSON file.")
+@click.option("-o", "--output", type=str, default=None, help="The run folder.")
+@click.option("--routes", "routes_slice", type=str, default=None, help="Evaluate only routes i:j of the suite.")
+@click.option("--record", is_flag=True, help="Write OUT/videos/NNN.mp4 per route.")
+@click.option("--agent-hz", type=float, default=None,
+              help="Agent steps per simulated second (default: every 0.1 s physics step).")
+@click.option("--no-dlf", is_flag=True, help="Interpreter without double-edge late fusion (Table IV row C).")
+@click.option("--device", type=str, default="cpu", show_default=True, help="Torch device of the php agent.")
+@click.option("--merge", is_flag=True, help="Join the run folders RUN... (slices of one suite) into -o OUT.")
+@click.option("--open-loop", "open_loop", type=str, default=None, metavar="LABELLED",
+              help="Open-loop perception metrics of --checkpoint on a labelled dataset instead.")
+@click.option("--frames", type=AtLeast(1), default=None, help="--open-loop: frames spread over the dataset.")
+@config_options(cl.EvalConfig, only=("timeout_per_m", "pedestrians"))
+@workers_option
+@resume_option
+@overwrite_option
+@click.pass_context
+def eval_cmd(ctx: click.Context, merge_dirs: tuple[str, ...], agent_kind: str, checkpoint: str | None,
+             suite: str | None, output: str | None, routes_slice: str | None, record: bool, agent_hz: float | None,
+             no_dlf: bool, device: str, merge: bool, open_loop: str | None, frames: int | None, workers: int,
+             resume: bool, overwrite: bool, **params: Any) -> None:  # fmt: skip
+    """Drive an agent over a route suite and score it by the CARLA leaderboard 1.0 rules.
+
+    Writes OUT/run.json (agent, suite, config), OUT/routes/NNN.json per route (outcome,
+    every infraction with time and place, latency per stage), OUT/summary.json (suite
+    DS / RC / IS, per town, infractions, latency) and OUT/summary.png (routes coloured by
+    DS, infractions marked); prints a table on stderr and one JSON line on stdout.
+    --routes i:j drives a slice, --merge joins slices; --resume skips finished routes.
+
+    \b
+    Example:
+      php eval --agent autopilot --suite short -o runs/eval-autopilot
+      php eval --agent php --checkpoint runs/model/best.pt --suite short -o runs/eval-php --workers 2
+      php eval --agent privileged --suite routes42 --routes 0:63 -o part1
+      php eval --merge part1 part2 -o routes42-all
+      php eval --open-loop labelled --checkpoint runs/model/best.pt
+    """
+    with echo_warnings():
+        if open_loop is not None:
+            return run_open_loop_cli(open_loop, checkpoint, device, frames)
+        if merge:
+            return run_merge(merge_dirs, output, overwrite)
+        if merge_dirs:
+            raise BadInput(f"unexpected argument {merge_dirs[0]!r} (run folders go with --merge)")
+        _closed_loop(ctx, agent_kind, checkpoint, suite, output, routes_slice, record, agent_hz, no_dlf, device,
+                     workers, resume, overwrite, params)  # fmt: skip
+
+
+def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, record, agent_hz, no_dlf, device,
+                 workers, resume, overwrite, params) -> None:  # fmt: skip
+    if agent_kind not in cl.AGENT_KINDS:
+        what = "missing" if agent_kind is None else f"unknown agent {agent_kind!r}"
+        raise BadInput(f"--agent: {what}; choose one of {', '.join(cl.AGENT_KINDS)}")
+    if agent_hz is not None and not agent_hz > 0:
+        raise BadInput(f"--agent-hz: must be positive, not {agent_hz}")
+    if not suite_name:
+        raise BadInput("--suite: missing; name a suite (short, long, routes42) or a suite file")
+    if not output:
+        raise BadInput("-o/--output: missing; name the run folder")
+    if resume and overwrite:
+        raise BadInput("--resume and --overwrite: choose one")
+    config = resolve_config(cl.EvalConfig, params, ctx)
+    try:
+        suite = load_suite(suite_name)
+    except SuiteError as e:
+        raise BadInput(str(e)) from None
+    try:
+        indices = cl.parse_slice(routes_slice, len(suite.routes)) if routes_slice else list(range(len(suite.routes)))
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+    ckpt_id = None
+    if agent_kind == "php":
+        if not checkpoint:
+            raise BadInput("--agent php: needs --checkpoint CKPT (or - to read it from stdin)")
+        try:
+            checkpoint = _checkpoint_path(checkpoint)
+            ckpt_id = checkpoint_identity(checkpoint)
+        except DatasetError as e:
+            raise BadInput(str(e)) from None
+        except OSError as e:
+            raise BadInput(f"{checkpoint}: cannot read the checkpoint ({e.strerror or e})") from None
+    elif checkpoint:
+        raise BadInput(f"--checkpoint: only the php agent takes one, not {agent_kind}")
+    spec = cl.AgentSpec(kind=agent_kind, checkpoint=checkpoint, device=device, hz=agent_hz, dlf=not no_dlf)
+    identity = cl.run_identity(suite, spec, config, ckpt_id)
+    out = Path(output)
+    replace = _prepare_output(out, identity, resume, overwrite)
+    try:
+        agent = spec.make()
+    except (DatasetError, ValueError) as e:  # a checkpoint the agent cannot use, or no such agent here
+        raise BadInput(str(e)) from None
+    if replace:
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not (out / "run.json").exists():
+        cl.write_json_atomic(out / "run.json", identity)
+    click.echo(f"eval: {agent_kind} on {suite.name} v{suite.version}, {len(indices)} routes -> {out}", err=True)
+    cl.evaluate(suite, indices, out, spec=spec, config=config, agent=agent if workers == 1 else None,
+                workers=workers, record=record)  # fmt: skip
+    summary = write_summary(out, identity, cl.load_records(out))
+    click.echo(table(summary, f"{agent_kind} on {suite.name} (v{suite.version})"), err=True)
+    emit(_result_line(out, summary))

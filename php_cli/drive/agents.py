@@ -1,0 +1,252 @@
+"""The agents that drive an :class:`~php_cli.world.sim.Episode`, behind one interface.
+
+Each agent is given exactly what it may see:
+
+- ``php``: a :class:`~php_cli.model.inference.Predictor` (a checkpoint); each plan renders
+  the four camera views live from the episode's scene (:mod:`php_cli.drive.live`) and
+  gives the network those, the target point (the next sparse route waypoint in the ego
+  frame) and the ego's speed; the prediction goes through the interpreter and the MPC;
+- ``privileged``: the live ground-truth double-edge, :func:`~php_cli.label.double_edge.label_scene`
+  of the episode's scene state, through the same interpreter and MPC (this design's upper
+  bound);
+- ``autopilot``: the expert; :meth:`Agent.act` returns None and the episode drives itself.
+
+Interface (``contracts.md``): ``make_agent(kind, ...)``, ``agent.reset(episode)`` before a
+route, ``agent.act(episode) -> {'steering' [rad], 'acceleration' [m/s^2]} | None`` before
+each ``episode.step``, ``agent.timings`` (seconds per call of each stage: ``render``,
+``model``, ``label`` (the privileged agent's perception), ``interpreter``, ``mpc``; cleared by
+``reset``) and ``agent.last`` (the last plan's prediction or label, trajectory and images).
+
+Planning runs every step (0.1 s) unless ``hz`` says otherwise; between plans the MPC keeps
+tracking the last trajectory, held in the world frame and seen from the ego's current pose.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from php_cli.drive.interpreter import InterpreterConfig, Trajectory, interpret
+from php_cli.drive.live import GEN_DATA_IMAGE_SIZE, LiveCameras, render_rng
+from php_cli.drive.mpc import MPC, MPCConfig
+from php_cli.label.config import LabelConfig
+from php_cli.label.double_edge import DoubleEdgeLabel, label_scene
+from php_cli.sensors.camera import CameraRig
+from php_cli.sensors.weather import get_weather
+from php_cli.world import geometry as geo
+from php_cli.world.sim import Episode
+
+AGENT_KINDS = ("php", "privileged", "autopilot")
+DEFAULT_WEATHER = "ClearNoon"  # the weather a route is driven in when none is given
+PERCEPTION_STAGES = ("model", "label")  # the stage that reads the world, per agent kind
+
+
+@dataclass
+class AgentConfig:
+    hz: float | None = None  # plans per second; None: every simulation step
+    dlf: bool = True  # late fusion (Table IV row D); False: the plain Eq. 10 (row C)
+    interpreter: InterpreterConfig = field(default_factory=InterpreterConfig)
+    mpc: MPCConfig = field(default_factory=MPCConfig)
+
+
+class Agent:
+    """Base: no planning of its own (the autopilot)."""
+
+    kind = "autopilot"
+
+    def __init__(self, config: AgentConfig | None = None) -> None:
+        self.config = config or AgentConfig()
+        self.timings: dict[str, list[float]] = defaultdict(list)
+        self.last: dict[str, Any] = {}
+
+    def reset(self, episode: Episode, weather: str | None = None) -> None:
+        """Start a route: ``episode`` freshly built, ``weather`` its weather name (default ``ClearNoon``)."""
+        self.timings = defaultdict(list)
+        self.last = {}
+
+    def act(self, episode: Episode) -> dict | None:
+        """The ego's controls for the next step; None lets the expert drive."""
+        return None
+
+
+class PlanningAgent(Agent):
+    """Perceive a double-edge, interpret it, track the trajectory with the MPC."""
+
+    def __init__(self, config: AgentConfig | None = None) -> None:
+        super().__init__(config)
+        self.mpc = MPC(self.config.mpc)
+        self._world_path = np.zeros((0, 2))
+        self._trajectory: Trajectory | None = None
+        self._action = (0.0, 0.0)
+        self._plan_every = 1
+        self._steps = 0
+
+    def reset(self, episode: Episode, weather: str | None = None) -> None:
+        super().reset(episode, weather)
+        self.mpc.reset()
+        self._trajectory = None
+        self._action = (0.0, 0.0)
+        self._steps = 0
+        hz = self.config.hz
+        self._plan_every = 1 if hz is None else max(1, round(1.0 / (hz * episode.cfg.dt)))
+
+    def perceive(self, episode: Episode) -> DoubleEdgeLabel:
+        """The double-edge this agent sees now (timed by the subclass)."""
+        raise NotImplementedError
+
+    def act(self, episode: Episode) -> dict:
+        ego = episode.ego
+        pose = np.array([ego.position[0], ego.position[1], ego.heading])
+        speed = float(ego.speed)
+        fresh = self._trajectory is None or self._steps % self._plan_every == 0
+        if fresh:
+            label = self.perceive(episode)
+            t0 = time.perf_counter()
+            traj = interpret(label, speed, dlf=self.config.dlf, config=self.config.interpreter)
+            self.timings["interpreter"].append(time.perf_counter() - t0)
+            self._trajectory = traj
+            self._world_path = geo.from_frame(traj.path, pose)
+            self.last.update(label=label, trajectory=traj, pose=pose)
+        self._steps += 1
+        t0 = time.perf_counter()
+        action = self._track(pose, speed, fresh)
+        self.timings["mpc"].append(time.perf_counter() - t0)
+        self._action = (action["steering"], action["acceleration"])
+        self.last["action"] = action
+        return action
+
+    def _track(self, pose: np.ndarray, speed: float, fresh: bool) -> dict:
+        """The MPC on the held trajectory, from the ego's foot on its path onward (``fresh``: planned now, there already)."""
+        traj = self._trajectory
+        path = geo.to_frame(self._world_path, pose)
+        profile = traj.speed_profile
+        s0 = 0.0
+        if not fresh:
+            s0 = float(geo.project(path, np.zeros((1, 2)))[0][0])
+            cum = geo.cumulative_length(path)
+            s = np.append(np.arange(s0, cum[-1], self.config.interpreter.spacing), cum[-1])
+            profile = np.interp(s, cum, profile)
+            path = geo.interpolate(path, s)
+            if len(path) < 2:  # driven past the end of the held path: straight on to its stop
+                path = np.vstack([path[:1], path[:1] + [1.0, 0.0]])
+                profile = np.zeros(2)
+        stop = traj.stop_distance - s0 if traj.stop else None
+        return self.mpc.solve(path, profile, speed, stop, self._action)
+
+
+class PrivilegedAgent(PlanningAgent):
+    """The live ground-truth double-edge through the interpreter and the MPC."""
+
+    kind = "privileged"
+
+    def __init__(self, config: AgentConfig | None = None, label_config: LabelConfig | None = None) -> None:
+        super().__init__(config)
+        self.label_config = label_config or LabelConfig()
+
+    def perceive(self, episode: Episode) -> DoubleEdgeLabel:
+        t0 = time.perf_counter()
+        label = label_scene(episode.scene_state(), self.label_config)
+        self.timings["label"].append(time.perf_counter() - t0)
+        return label
+
+
+class PhpAgent(PlanningAgent):
+    """The network's double-edge from live camera views, through the interpreter and the MPC."""
+
+    kind = "php"
+
+    def __init__(self, predictor, config: AgentConfig | None = None, jpeg_quality: int | None = 90) -> None:
+        super().__init__(config)
+        self.predictor = predictor
+        self.rig = live_rig(predictor)
+        self.jpeg_quality = jpeg_quality
+        self.cameras: LiveCameras | None = None
+
+    def reset(self, episode: Episode, weather: str | None = None) -> None:
+        super().reset(episode, weather)
+        self.cameras = LiveCameras(
+            self.rig, get_weather(weather or DEFAULT_WEATHER), render_rng(episode.town.name, episode.seed),
+            self.jpeg_quality,
+        )  # fmt: skip
+
+    def perceive(self, episode: Episode) -> DoubleEdgeLabel:
+        assert self.cameras is not None, "reset(episode) before act(episode)"
+        t0 = time.perf_counter()
+        scene = episode.scene_state()
+        images = self.cameras.render(scene)
+        t1 = time.perf_counter()
+        pred = self.predictor.predict(images, scene.target_point, float(episode.ego.speed))
+        t2 = time.perf_counter()
+        self.timings["render"].append(t1 - t0)
+        self.timings["model"].append(t2 - t1)
+        self.last["images"] = images
+        return pred
+
+
+def live_rig(predictor) -> CameraRig:
+    """The rig the php agent renders: the checkpoint's (its training dataset's), else gen-data's default.
+
+    Raises ``ValueError`` when the rig lacks a camera the network reads.
+    """
+    rig = predictor.camera_rig or CameraRig.default(width=GEN_DATA_IMAGE_SIZE[0], height=GEN_DATA_IMAGE_SIZE[1])
+    missing = [c for c in predictor.camera_names if c not in rig.names]
+    if missing:
+        raise ValueError(f"the camera rig has no camera(s) {', '.join(missing)} that the checkpoint reads")
+    return CameraRig(tuple(rig[name] for name in predictor.camera_names))
+
+
+def make_agent(
+    kind: str,
+    *,
+    checkpoint: str | Path | None = None,
+    device: str = "cpu",
+    hz: float | None = None,
+    dlf: bool = True,
+    predictor=None,
+    config: AgentConfig | None = None,
+) -> Agent:
+    """An agent of ``kind`` (``php`` | ``privileged`` | ``autopilot``).
+
+    :param checkpoint: the php agent's checkpoint (``Predictor.load``; raises its ``CheckpointError``)
+    :param device: where the network runs
+    :param hz: plans per second (at most the simulation's rate); None: every step
+    :param dlf: late fusion on (Table IV row D) or off (row C)
+    :param predictor: a ready Predictor for the php agent instead of a checkpoint (benchmarks, tests)
+    :param config: everything else; its ``hz`` and ``dlf`` are replaced by the arguments
+    """
+    if kind not in AGENT_KINDS:
+        raise ValueError(f"unknown agent {kind!r}; choose one of {', '.join(AGENT_KINDS)}")
+    if hz is not None and not (math.isfinite(hz) and hz > 0):
+        raise ValueError(f"hz must be a positive number of plans per second, not {hz!r}")
+    base = config or AgentConfig()
+    cfg = AgentConfig(hz=hz, dlf=dlf, interpreter=base.interpreter, mpc=base.mpc)
+    if kind == "autopilot":
+        return Agent(cfg)
+    if kind == "privileged":
+        return PrivilegedAgent(cfg)
+    if predictor is None:
+        if checkpoint is None:
+            raise ValueError("the php agent needs a checkpoint")
+        from php_cli.model.inference import Predictor  # torch only for the agent that needs it
+
+        predictor = Predictor.load(checkpoint, device=device)
+    return PhpAgent(predictor, cfg)
+
+
+def latency(timings: dict[str, list[float]]) -> dict[str, float]:
+    """Mean milliseconds per call of each stage, and the agent's FPS with rendering aside (Table V).
+
+    The whole agent's latency is perception (``model`` or ``label``) + ``interpreter`` + ``mpc``.
+    """
+    out = {f"{k}_ms": 1e3 * float(np.mean(v)) for k, v in sorted(timings.items()) if len(v)}
+    stages = [s for s in (*PERCEPTION_STAGES, "interpreter", "mpc") if timings.get(s)]
+    total = sum(float(np.mean(timings[s])) for s in stages)
+    out["agent_ms"] = 1e3 * total
+    out["fps"] = 1.0 / total if total > 0 else math.inf
+    return out

@@ -1,0 +1,383 @@
+"""Closed-loop evaluation: drive an agent over a suite's routes and keep one record per route.
+
+Driving and scoring stay apart (the CARLA leaderboard's statistics manager does the
+same): :func:`run_route` drives one :class:`~php_cli.evaluate.suites.RouteEntry` with
+an agent and returns its record (the outcome, every infraction with time and place, the
+agent's latency per stage); :mod:`~php_cli.evaluate.scoring` turns records into figures.
+The detectors are the world's :class:`~php_cli.world.infractions.InfractionMonitor`;
+:class:`InfractionLog` only adds where each one happened and which actor was hit.
+
+A run folder holds ``run.json`` (agent, suite, config: what ``--resume`` and
+``--merge`` compare), ``routes/NNN.json`` (one record each, written atomically when its
+route ends) and, written by the CLI from the records alone, ``summary.json`` and
+``summary.png``. :func:`evaluate` runs the routes that have no record yet, in this
+process or in ``workers`` spawned processes.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from php_cli.dataset.config_io import ConfigError, config_from_dict
+from php_cli.evaluate import scoring
+from php_cli.evaluate.suites import RouteEntry, Suite
+from php_cli.world.infractions import collision_kind
+from php_cli.world.sim import Episode, EpisodeConfig
+from php_cli.world.towns import get_town
+from php_cli.world.traffic import TrafficConfig, footprint, polygons_overlap
+
+RUN_FORMAT = "php-eval-run"
+ROUTE_FORMAT = "php-eval-route"
+FORMAT_VERSION = 1
+AGENT_KINDS = ("php", "privileged", "autopilot")
+
+
+class Agent(Protocol):
+    """What :func:`run_route` drives with (``php_cli.drive.agents.make_agent`` builds these)."""
+
+    timings: dict[str, list[float]]  # seconds per stage, one entry per agent step
+    last: dict[str, Any]  # the last prediction/label, trajectory and images (for recording)
+
+    def reset(self, episode: Episode) -> None: ...
+
+    def act(self, episode: Episode) -> dict | None: ...
+
+
+class Autopilot:
+    """The expert drives (``act`` returns None); used only while ``php_cli.drive`` is absent."""
+
+    def __init__(self) -> None:
+        self.timings: dict[str, list[float]] = {}
+        self.last: dict[str, Any] = {}
+
+    def reset(self, episode: Episode) -> None:
+        self.last = {}
+
+    def act(self, episode: Episode) -> dict | None:
+        return None
+
+
+@dataclass
+class AgentSpec:
+    """Which agent drives: enough to build it again in a worker process."""
+
+    kind: str = "autopilot"  # "php", "privileged" or "autopilot"
+    checkpoint: str | None = None  # path of the php agent's checkpoint
+    device: str = "cpu"
+    hz: float | None = None  # agent steps per simulated second; None: every physics step
+    dlf: bool = True  # double-edge late fusion in the interpreter (Table IV row D vs C)
+
+    def make(self) -> Agent:
+        try:
+            from php_cli.drive.agents import make_agent
+        except ModuleNotFoundError as e:
+            if not (e.name or "").startswith("php_cli.drive"):
+                raise
+            if self.kind == "autopilot":
+                return Autopilot()
+            raise ValueError(f"--agent {self.kind}: needs php_cli.drive.agents, which this install lacks") from None
+        return make_agent(self.kind, checkpoint=self.checkpoint, device=self.device, hz=self.hz, dlf=self.dlf)
+
+
+@dataclass
+class EvalConfig:
+    """The world the routes are driven in (saved in every run's ``run.json`` and summary)."""
+
+    dt: float = 0.1  # physics step [s]
+    timeout_per_m: float = 0.8  # leaderboard timeout: this much per metre of route + 5 s [s/m]
+    pedestrians: bool = True  # walkers cross at the city's crosswalks
+    traffic: TrafficConfig = field(default_factory=TrafficConfig)
+
+    def episode_config(self) -> EpisodeConfig:
+        return EpisodeConfig(dt=self.dt, timeout_per_m=self.timeout_per_m, pedestrians=self.pedestrians,
+                             traffic=self.traffic)  # fmt: skip
+
+    def check(self) -> None:
+        for key in ("dt", "timeout_per_m"):
+            if not getattr(self, key) > 0:
+                raise ConfigError(key, f"must be positive, not {getattr(self, key)}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(data: dict[str, Any]) -> EvalConfig:
+        """What :meth:`to_dict` wrote (raises ConfigError naming a bad key)."""
+        return config_from_dict(EvalConfig, data)
+
+
+# -- one route ----------------------------------------------------------------------
+
+
+class InfractionLog:
+    """The monitor's events with place and actor, lane infractions as stretches, the early end."""
+
+    def __init__(self, episode: Episode) -> None:
+        self.ep = episode
+        self.events: list[dict[str, Any]] = []
+        self._seen = 0
+        self._actors: dict[int, tuple[Any, str]] = {}  # id -> (body, label); the body is kept so ids stay unique
+        self._stretch: dict[str, Any] | None = None
+        self._lane_m = {"off_lane": 0.0, "wrong_way": 0.0}
+
+    def _xy(self) -> list[float]:
+        return [round(float(v), 2) for v in self.ep.ego.position]
+
+    def _actor(self, kind: str) -> str | None:
+        """Label of the ``kind`` body overlapping the ego (the nearest, if several)."""
+        ego = self.ep.ego
+        mine = footprint(ego)
+        walkers = self.ep.walkers.walkers if self.ep.walkers else []
+        hit = [o for o in [*self.ep.traffic.cars, *walkers]
+               if collision_kind(o) == kind and polygons_overlap(mine, footprint(o))]  # fmt: skip
+        if not hit:
+            return None
+        body = min(hit, key=lambda o: float(np.linalg.norm(o.position - ego.position)))
+        if id(body) not in self._actors:
+            self._actors[id(body)] = (body, f"{kind}-{len(self._actors)}")
+        return self._actors[id(body)][1]
+
+    def update(self, lane_state: str) -> None:
+        """Call after every ``Episode.step`` with the step's lane state."""
+        inf = self.ep.monitor.inf
+        for ev in inf.events[self._seen :]:
+            out = {**ev, "xy": self._xy()}
+            if ev["kind"].startswith("collision_"):
+                out["actor"] = self._actor(ev["kind"].removeprefix("collision_"))
+            self.events.append(out)
+        self._seen = len(inf.events)
+        lane_m = {"off_lane": inf.off_lane_m, "wrong_way": inf.wrong_way_m}
+        if self._stretch is not None and self._stretch["kind"] != lane_state:
+            self._close()
+        if lane_state in lane_m:
+            if self._stretch is None:
+                self._stretch = {"kind": lane_state, "t": round(self.ep.t, 2), "xy": self._xy(), "m": 0.0}
+            self._stretch["m"] += lane_m[lane_state] - self._lane_m[lane_state]
+            self._stretch["t_end"], self._stretch["xy_end"] = round(self.ep.t, 2), self._xy()
+        self._lane_m = lane_m
+
+    def _close(self) -> None:
+        self._stretch["m"] = round(self._stretch["m"], 2)
+        self.events.append(self._stretch)
+        self._stretch = None
+
+    def finish(self) -> list[dict[str, Any]]:
+        if self._stretch is not None:
+            self._close()
+        if self.ep.reason in ("deviation", "blocked", "timeout"):
+            self.events.append({"t": round(self.ep.t, 2), "kind": self.ep.reason, "xy": self._xy()})
+        return sorted(self.events, key=lambda e: e["t"])
+
+
+def _stage_latency(timings: dict[str, list[float]], start: dict[str, int]) -> dict[str, dict[str, float]]:
+    out = {}
+    for stage, values in timings.items():
+        v = np.asarray(values[start.get(stage, 0) :], float)
+        if len(v):
+            out[stage] = {"n": int(len(v)), "total_s": float(v.sum()), "mean_ms": float(1000 * v.mean()),
+                          "p50_ms": float(1000 * np.median(v)), "p95_ms": float(1000 * np.percentile(v, 95))}  # fmt: skip
+    return out
+
+
+def run_route(
+    entry: RouteEntry,
+    agent: Agent,
+    config: EvalConfig | None = None,
+    *,
+    on_step: Callable[[Episode, Agent], None] | None = None,
+    max_steps: int | None = None,
+) -> dict[str, Any]:
+    """Drive ``entry`` with ``agent`` until the route ends; its record (see :mod:`scoring`).
+
+    :param on_step: called after every physics step (the video recorder)
+    :param max_steps: stop after this many steps (reason ``"running"``); None: to the end
+    """
+    config = config or EvalConfig()
+    episode = Episode(get_town(entry.town), entry.seed, config.episode_config(), route=entry.build_route())
+    episode.weather = entry.weather  # the weather the php agent renders its cameras under
+    agent.reset(episode)
+    start = {k: len(v) for k, v in agent.timings.items()}
+    log = InfractionLog(episode)
+    t0 = time.perf_counter()
+    while not episode.done and (max_steps is None or episode.steps < max_steps):
+        info = episode.step(agent.act(episode))
+        log.update(info["lane"])
+        if on_step is not None:
+            on_step(episode, agent)
+    wall = time.perf_counter() - t0
+    inf = episode.monitor.inf
+    record = {
+        "format": ROUTE_FORMAT,
+        "format_version": FORMAT_VERSION,
+        "index": entry.index,
+        "id": entry.id,
+        "town": entry.town,
+        "seed": entry.seed,
+        "weather": entry.weather,
+        "route": {"lanes": list(entry.lanes), "start_s": entry.start_s, "end_s": entry.end_s},
+        "length_m": round(episode.route.length, 2),
+        "outcome": {"reason": episode.reason or "running", "progress_m": round(episode.monitor.progress, 2),
+                    "seconds": round(episode.t, 2), "steps": episode.steps, "timeout_s": round(episode.timeout, 2)},
+        "driven_m": round(inf.driven_m, 2),
+        "off_lane_m": round(inf.off_lane_m, 2),
+        "wrong_way_m": round(inf.wrong_way_m, 2),
+        "infractions": log.finish(),
+        "latency": _stage_latency(agent.timings, start),
+        "wall_s": round(wall, 3),
+    }  # fmt: skip
+    record["scores"] = {k: v for k, v in scoring.score_route(record).items() if k in ("RC", "IS", "DS")}
+    return record
+
+
+# -- a run folder ---------------------------------------------------------------------
+
+
+def route_path(out: Path, index: int) -> Path:
+    return Path(out) / "routes" / f"{index:03d}.json"
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    """Write ``obj`` as JSON to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(obj, f, indent=1)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def run_identity(suite: Suite, agent: AgentSpec, config: EvalConfig, checkpoint_id: dict | None) -> dict[str, Any]:
+    """``run.json``: what every slice of one evaluation shares."""
+    return {"format": RUN_FORMAT, "format_version": FORMAT_VERSION, "suite": suite.identity(),
+            "agent": asdict(agent), "checkpoint": checkpoint_id, "config": config.to_dict()}  # fmt: skip
+
+
+def load_records(out: Path) -> dict[int, dict[str, Any]]:
+    """The route records in ``out/routes`` by index (a record that does not parse raises ValueError)."""
+    records = {}
+    for p in sorted((Path(out) / "routes").glob("[0-9]*.json")):
+        try:
+            rec = json.loads(p.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise ValueError(f"{p}: not a readable route record ({e})") from None
+        if not isinstance(rec, dict) or rec.get("format") != ROUTE_FORMAT or "index" not in rec:
+            raise ValueError(f"{p}: not a php eval route record")
+        records[int(rec["index"])] = rec
+    return records
+
+
+def clean_temporaries(out: Path) -> None:
+    """Drop half-written files a killed run left behind."""
+    for p in (Path(out) / "routes").glob(".*.tmp"):
+        p.unlink(missing_ok=True)
+
+
+# -- many routes ----------------------------------------------------------------------
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(spec: AgentSpec, config: EvalConfig, out: str, record: bool) -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    _WORKER.update(agent=spec.make(), config=config, out=Path(out), record=record)
+
+
+def _run_one(entry: RouteEntry) -> dict[str, Any]:
+    return drive_and_write(entry, _WORKER["agent"], _WORKER["config"], _WORKER["out"], _WORKER["record"])
+
+
+def drive_and_write(entry: RouteEntry, agent: Agent, config: EvalConfig, out: Path, record: bool) -> dict[str, Any]:
+    """Run one route (recording its video if asked) and write its record atomically."""
+    recorder = None
+    if record:
+        from php_cli.evaluate.record import RouteRecorder
+
+        recorder = RouteRecorder(Path(out) / "videos" / f"{entry.index:03d}.mp4", entry, config.dt)
+    try:
+        rec = run_route(entry, agent, config, on_step=recorder.add if recorder else None)
+    finally:
+        if recorder is not None:
+            recorder.close()
+    write_json_atomic(route_path(out, entry.index), rec)
+    return rec
+
+
+def progress_line(rec: dict[str, Any], done: int, total: int) -> str:
+    s = rec["scores"]
+    return (f"[{done}/{total}] {rec['id']:>24s} {rec['town']:>15s}  DS {s['DS']:5.1f}  RC {s['RC']:5.1f}  "
+            f"IS {s['IS']:.2f}  {rec['outcome']['reason']:<9s} {rec['wall_s']:6.1f} s")  # fmt: skip
+
+
+def evaluate(
+    suite: Suite,
+    indices: Sequence[int],
+    out: Path,
+    *,
+    spec: AgentSpec,
+    config: EvalConfig,
+    agent: Agent | None = None,
+    workers: int = 1,
+    record: bool = False,
+    progress: bool = True,
+) -> dict[int, dict[str, Any]]:
+    """Drive the routes ``indices`` of ``suite`` that have no record in ``out`` yet; all their records.
+
+    :param agent: an agent already built from ``spec`` (used when ``workers`` is 1)
+    :param workers: processes; each builds its own agent from ``spec``
+    """
+    out = Path(out)
+    clean_temporaries(out)
+    have = load_records(out)
+    todo = [suite.routes[i] for i in indices if i not in have]
+    done = len(indices) - len(todo)
+    if todo and workers > 1:
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(min(workers, len(todo)), _init_worker, (spec, config, str(out), record)) as pool:
+            for rec in pool.imap_unordered(_run_one, todo):
+                have[rec["index"]] = rec
+                done += 1
+                if progress:
+                    print(progress_line(rec, done, len(indices)), file=sys.stderr, flush=True)
+    elif todo:
+        agent = agent or spec.make()
+        for entry in todo:
+            rec = drive_and_write(entry, agent, config, out, record)
+            have[rec["index"]] = rec
+            done += 1
+            if progress:
+                print(progress_line(rec, done, len(indices)), file=sys.stderr, flush=True)
+    return {i: have[i] for i in indices}
+
+
+def parse_slice(text: str, n: int) -> list[int]:
+    """``"i:j"`` (Python slice bounds, either may be empty) -> route indices of a suite of ``n``."""
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise ValueError(f"--routes {text!r}: expected i:j (e.g. 0:8)")
+    try:
+        lo, hi = (int(p) if p.strip() else None for p in parts)
+    except ValueError:
+        raise ValueError(f"--routes {text!r}: i and j must be whole numbers") from None
+    indices = list(range(n))[slice(lo, hi)]
+    if not indices:
+        raise ValueError(f"--routes {text!r}: no route of the suite's {n} in that slice")
+    return indices
+

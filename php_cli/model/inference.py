@@ -1,0 +1,150 @@
+"""The one inference entry point: a checkpoint in, :class:`Prediction` objects out.
+
+>>> p = Predictor.load("run/best.pt")
+>>> pred = p.predict(frame["images"], frame["target_point"], frame["ego_speed"])
+>>> pred.points, pred.score, pred.plan_prob, pred.signal_prob
+
+Images are camera name -> (H, W, 3) uint8 RGB of any size (resized to the network's
+``image_size`` as in training); the target point is (2,) [m] in the ego frame; the ego
+speed [m/s] is passed through for the interpreter (the network does not read it).
+Closed-loop evaluation, open-loop metrics and ``php export`` all call this.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from php_cli.label.config import LabelConfig
+from php_cli.model.checkpoint import CheckpointError, load_checkpoint
+from php_cli.model.config import ModelConfig, preset
+from php_cli.model.inputs import prepare_views
+from php_cli.model.network import PHPNet
+from php_cli.model.prediction import Prediction
+from php_cli.sensors.camera import CameraRig
+
+
+def resolve_device(device: str) -> torch.device:
+    """``cpu`` | ``cuda`` | ``auto`` (cuda when available)."""
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda: no CUDA device is available")
+    return torch.device(device)
+
+
+def outputs_to_numpy(outputs: dict[str, torch.Tensor]) -> dict[str, np.ndarray]:
+    """Raw network outputs -> probabilities and values, stacked over the batch (open-loop metrics' form)."""
+    sig = torch.sigmoid
+    return {
+        "points": outputs["points"].float().cpu().numpy(),
+        "score": sig(outputs["exist"]).float().cpu().numpy(),
+        "int_prob": sig(outputs["int"]).float().cpu().numpy(),
+        "dir_prob": sig(outputs["dir"]).float().cpu().numpy(),
+        "occ_prob": sig(outputs["occ"]).float().cpu().numpy(),
+        "plan_prob": sig(outputs["plan"]).float().cpu().numpy(),
+        "speed": outputs["speed"].float().cpu().numpy(),
+        "signal_prob": outputs["signal"].float().softmax(-1).cpu().numpy(),
+    }
+
+
+class Predictor:
+    """A network in eval mode with everything needed to feed it and read it."""
+
+    def __init__(
+        self,
+        model: PHPNet,
+        label_config: LabelConfig,
+        camera_rig: CameraRig | None = None,
+        path: Path | None = None,
+        device: str | torch.device = "cpu",
+        state: dict[str, Any] | None = None,
+    ) -> None:
+        self.device = torch.device(device)
+        self.model = model.to(self.device).eval()
+        self.config: ModelConfig = model.cfg
+        self.label_config = label_config
+        self.camera_rig = camera_rig
+        self.camera_names: tuple[str, ...] = tuple(self.config.cameras)
+        self.image_size: tuple[int, int] = tuple(self.config.image_size)  # type: ignore[assignment]
+        self.min_score = float(self.config.min_score)
+        self.path = path
+        self.state = state or {}
+
+    @staticmethod
+    def load(path: str | os.PathLike, device: str = "cpu") -> Predictor:
+        """The checkpoint's network, ready to predict. Raises :class:`CheckpointError` on a bad file."""
+        path = Path(path)
+        state = load_checkpoint(path)
+        try:
+            cfg = ModelConfig.from_dict(dict(state["model_config"]))
+            label_config = LabelConfig.from_dict(dict(state["label_config"]))
+            model = PHPNet(cfg)
+            model.load_state_dict(state["model"])
+            rig = CameraRig.from_dict(state["camera_rig"]) if state.get("camera_rig") else None
+        except (TypeError, ValueError, KeyError, RuntimeError) as e:
+            raise CheckpointError(path, f"does not describe a network this version builds ({e})") from e
+        return Predictor(model, label_config, rig, path, resolve_device(device), state)
+
+    @staticmethod
+    def untrained(
+        preset_name: str, label_config: LabelConfig | None = None, camera_rig: CameraRig | None = None, seed: int = 0
+    ) -> Predictor:
+        """A freshly initialised network of a preset (latency benchmarks, tests)."""
+        label_config = label_config or LabelConfig()
+        torch.manual_seed(seed)
+        cfg = preset(preset_name, nd=label_config.nd, np=label_config.np, bev_range=tuple(label_config.bev_range))
+        return Predictor(PHPNet(cfg), label_config, camera_rig)
+
+    @torch.inference_mode()
+    def forward_numpy(self, images: Mapping[str, np.ndarray], target_point: np.ndarray) -> dict[str, np.ndarray]:
+        """Stacked probabilities (see :func:`outputs_to_numpy`) for a batch of frames."""
+        views = torch.from_numpy(prepare_views(images, self.camera_names, self.image_size)).to(self.device)
+        target = torch.as_tensor(np.asarray(target_point, np.float32).reshape(-1, 2), device=self.device)
+        return outputs_to_numpy(self.model(views, target))
+
+    def predict_batch(
+        self, images: Mapping[str, np.ndarray], target_point: np.ndarray, ego_speed: np.ndarray | None = None
+    ) -> list[Prediction]:
+        """Camera name -> (B, H, W, 3) uint8, target (B, 2) [m], speed (B,) [m/s] -> B predictions."""
+        out = self.forward_numpy(images, target_point)
+        targets = np.asarray(target_point, np.float32).reshape(-1, 2)
+        return [
+            Prediction.from_arrays(
+                points=out["points"][i],
+                score=out["score"][i],
+                int_prob=out["int_prob"][i],
+                dir_prob=out["dir_prob"][i],
+                occ_prob=out["occ_prob"][i],
+                plan_prob=out["plan_prob"][i],
+                speed=float(out["speed"][i]),
+                signal_prob=out["signal_prob"][i],
+                target_point=targets[i],
+                min_score=self.min_score,
+            )
+            for i in range(len(targets))
+        ]
+
+    def predict(self, images: Mapping[str, np.ndarray], target_point: np.ndarray, ego_speed: float = 0.0) -> Prediction:
+        """One frame: camera name -> (H, W, 3) uint8 RGB, target (2,) [m], speed [m/s]."""
+        batch = {name: np.asarray(im)[None] for name, im in images.items()}
+        return self.predict_batch(batch, np.asarray(target_point, np.float32)[None], np.array([ego_speed]))[0]
+
+    def check_compatible(self, label_config: LabelConfig, camera_names: list[str] | tuple[str, ...], where: str) -> None:
+        """Raise CheckpointError when a dataset's N_d / N_p / BEV range or cameras differ from the network's."""
+        cfg = self.config
+        problems = []
+        if (label_config.nd, label_config.np) != (cfg.nd, cfg.np):
+            problems.append(f"N_d x N_p {label_config.nd}x{label_config.np} vs the checkpoint's {cfg.nd}x{cfg.np}")
+        if tuple(float(v) for v in label_config.bev_range) != tuple(float(v) for v in cfg.bev_range):
+            problems.append(f"BEV range {list(label_config.bev_range)} vs the checkpoint's {list(cfg.bev_range)}")
+        missing = [c for c in cfg.cameras if c not in camera_names]
+        if missing:
+            problems.append(f"no camera(s) {', '.join(missing)} that the checkpoint reads")
+        if problems:
+            raise CheckpointError(self.path or "checkpoint", f"does not fit {where}: " + "; ".join(problems))

@@ -1,0 +1,1 @@
+"""Training the PHP network: data in memory (``data``), the loop and its run folder (``loop``)."""

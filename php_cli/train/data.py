@@ -1,0 +1,138 @@
+"""Training frames in memory: images decoded and resized once, labels as tensors.
+
+:class:`FrameCache` reads one or more labelled datasets (``LabelledDataset.batch``) a
+chunk at a time, resizes every camera image to the network's input size with the same
+function inference uses (``php_cli.model.inputs``) and keeps (N, n_cam, 3, H, W) uint8,
+so the training loop does no JPEG work (20,000 frames x 4 x 128x128 is 3.9 GB).
+
+:func:`sample_weights` balances what the default mix under-represents (DESIGN.md
+section 8: the signal is "none" on 95 % of frames, junction lanes appear in 15 %): a
+frame's weight is the inverse frequency of its signal class, to the power ``balance``,
+times ``1 + junction_boost`` when it holds a junction lane.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from php_cli.dataset.format import DatasetError
+from php_cli.label.config import LabelConfig
+from php_cli.label.reader import LabelledDataset
+from php_cli.model.inputs import prepare_views
+
+LABEL_TENSORS = ("points", "valid", "int", "dir", "occ", "plan", "speed", "signal", "target_point")
+
+
+@dataclass
+class FrameCache:
+    images: torch.Tensor  # (N, n_cam, 3, H, W) uint8
+    target_point: torch.Tensor  # (N, 2) float32 [m]
+    ego_speed: torch.Tensor  # (N,) float32 [m/s]
+    labels: dict[str, torch.Tensor]  # LABEL_TENSORS -> (N, ...)
+    label_config: LabelConfig
+    cameras: tuple[str, ...]
+    sources: list[dict]  # per dataset: path, frames, fingerprint
+
+    def __len__(self) -> int:
+        return int(self.images.shape[0])
+
+    def batch(self, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+        return self.images[idx], self.target_point[idx], {k: v[idx] for k, v in self.labels.items()}
+
+
+def _fingerprint(ds: LabelledDataset) -> str:
+    from php_cli.label.dataset import raw_fingerprint
+
+    try:
+        return raw_fingerprint(ds.labels)
+    except (DatasetError, OSError, KeyError, ValueError):
+        return ""
+
+
+def open_datasets(paths: Sequence[str | os.PathLike]) -> list[LabelledDataset]:
+    """Open labelled datasets that agree on N_d, N_p and the BEV range, and are not empty."""
+    if not paths:
+        raise DatasetError("-", "no training dataset given")
+    out: list[LabelledDataset] = []
+    for path in paths:
+        from php_cli.dataset.reader import Dataset
+
+        probe = Dataset(path)
+        if probe.kind != "labelled":
+            probe.close()
+            raise DatasetError(path, f"is a {probe.kind} dataset; php train needs a labelled one (run php label on it)")
+        probe.close()
+        ds = LabelledDataset(path)
+        if len(ds) == 0:
+            raise DatasetError(ds.root, "has no frames")
+        if out:
+            a, b = out[0].config, ds.config
+            if (a.nd, a.np, tuple(a.bev_range)) != (b.nd, b.np, tuple(b.bev_range)):
+                raise DatasetError(
+                    ds.root,
+                    f"labels N_d={b.nd}, N_p={b.np}, BEV range {list(b.bev_range)}, but {out[0].root} has "
+                    f"N_d={a.nd}, N_p={a.np}, BEV range {list(a.bev_range)}",
+                )
+            if ds.camera_names != out[0].camera_names:
+                raise DatasetError(ds.root, f"has cameras {ds.camera_names}, {out[0].root} has {out[0].camera_names}")
+        out.append(ds)
+    return out
+
+
+def load_frames(
+    datasets: Sequence[LabelledDataset],
+    cameras: Sequence[str],
+    size: tuple[int, int],
+    *,
+    chunk: int = 64,
+    progress: bool = True,
+    limit: int | None = None,
+) -> FrameCache:
+    """Decode and resize every frame of ``datasets`` (the first ``limit`` when given) into memory."""
+    total = sum(len(d) for d in datasets)
+    total = min(total, limit) if limit else total
+    w, h = size
+    images = torch.empty((total, len(cameras), 3, h, w), dtype=torch.uint8)
+    target = torch.empty((total, 2), dtype=torch.float32)
+    speed = torch.empty(total, dtype=torch.float32)
+    labels: dict[str, list[np.ndarray]] = {k: [] for k in LABEL_TENSORS}
+    sources, at = [], 0
+    bar = tqdm(total=total, desc="decode", unit="frame", disable=not progress, leave=False)
+    for ds in datasets:
+        missing = [c for c in cameras if c not in ds.camera_names]
+        if missing:
+            raise DatasetError(ds.raw.root, f"has no camera(s) {', '.join(missing)} (it has {', '.join(ds.camera_names)})")
+        n = min(len(ds), total - at)
+        for start in range(0, n, chunk):
+            idx = np.arange(start, min(start + chunk, n))
+            b = ds.batch(idx)
+            k = len(idx)
+            images[at : at + k] = torch.from_numpy(prepare_views(b["images"], cameras, size))
+            target[at : at + k] = torch.from_numpy(np.array(b["target_point"], np.float32))
+            speed[at : at + k] = torch.from_numpy(np.array(b["ego_speed"], np.float32))
+            for key in LABEL_TENSORS:
+                labels[key].append(np.array(b["label"][key]))
+            at += k
+            bar.update(k)
+        sources.append({"path": str(ds.root), "frames": int(n), "fingerprint": _fingerprint(ds)})
+        if at >= total:
+            break
+    bar.close()
+    stacked = {k: torch.from_numpy(np.ascontiguousarray(np.concatenate(v))) for k, v in labels.items()}
+    stacked["valid"] = stacked["valid"].bool()
+    return FrameCache(images, target, speed, stacked, datasets[0].config, tuple(cameras), sources)
+
+
+def sample_weights(cache: FrameCache, balance: float = 0.5, junction_boost: float = 1.0) -> torch.Tensor:
+    """(N,) sampling weights: rare signal classes and junction frames drawn more often."""
+    signal = cache.labels["signal"].long()
+    counts = torch.bincount(signal, minlength=4).float().clamp_min(1.0)
+    w = (counts.sum() / counts)[signal] ** balance
+    junction = (cache.labels["int"].bool() & cache.labels["valid"]).any(1)
+    return w * (1.0 + junction_boost * junction.float())

@@ -1,0 +1,426 @@
+"""The training loop and its run folder.
+
+Run it (one process, or under DDP with one process per core / GPU)::
+
+    php train labelled/ --val city_labelled/ --preset small -o runs/small
+    torchrun --nproc-per-node 2 -m php_cli train labelled/ --steps 20 -o runs/ddp
+
+``RUN/`` receives ``config.json`` (model, train and label configs), ``metrics.jsonl`` (one
+JSON line per logged step and per validation), ``last.pt`` (every ``checkpoint_every``
+steps and at each epoch's end) and ``best.pt`` (the best validation so far), both
+written atomically, and ``curves.png``. ``--resume`` continues from ``last.pt`` and gives
+the same weights as a run that was never interrupted: the frames of epoch ``e`` are drawn
+from a generator seeded by ``(seed, e)``, and the torch, numpy and python RNG states,
+the optimiser and the scheduler are restored.
+
+Optimiser (the paper gives none): AdamW, linear warm-up then cosine decay to
+``min_lr_ratio`` of the peak, gradient clipping by global norm; no weight decay on
+norms, biases and embeddings.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import shutil
+import sys
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from php_cli.dataset.format import DatasetError
+from php_cli.label.config import LabelConfig
+from php_cli.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from php_cli.model.config import ModelConfig
+from php_cli.model.inference import outputs_to_numpy, resolve_device
+from php_cli.model.loss import TERMS, PHPLoss
+from php_cli.model.network import PHPNet
+from php_cli.train.data import FrameCache, load_frames, open_datasets, sample_weights
+
+
+@dataclass
+class TrainConfig:
+    preset: str = "small"  # the network to start from: paper | small | tiny
+    hef: bool = True  # hierarchical feature early fusion (off: Table IV rows A/B)
+    tgp: bool = True  # target-guided planning (off: Table IV rows A/C)
+    epochs: int = 10  # passes over the (re-weighted) training frames
+    steps: int = 0  # total optimiser steps; > 0 overrides epochs
+    epoch_size: int = 0  # frames drawn per epoch (0: the number of training frames)
+    batch_size: int = 16  # frames per step (per process under DDP)
+    lr: float = 5e-4  # peak learning rate
+    weight_decay: float = 0.01
+    warmup_steps: int = 200  # linear warm-up [steps]
+    min_lr_ratio: float = 0.05  # cosine decay ends at this fraction of lr
+    grad_clip: float = 5.0  # max global gradient norm (0: off)
+    seed: int = 0
+    device: str = "auto"  # cpu | cuda | auto
+    workers: int = 0  # CPU threads for torch (0: all cores); frames are in memory, so no loader processes
+    balance: float = 0.5  # sampling: inverse signal-class frequency to this power (0: uniform)
+    junction_boost: float = 1.0  # sampling: frames with a junction lane weigh 1 + this
+    log_every: int = 20  # steps between metrics.jsonl lines
+    checkpoint_every: int = 200  # steps between last.pt writes
+    val_frames: int = 0  # validation frames (0: all of --val)
+    amp: bool = True  # bfloat16 autocast on CUDA (ignored on CPU)
+    stop_after: int = 0  # end this process after this many steps, as if interrupted (0: run to the end)
+    model: ModelConfig = field(default_factory=ModelConfig)  # set by --set model.KEY=VALUE over the preset
+
+    def validate(self) -> TrainConfig:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.type in ("int", "float") and (not isinstance(v, (int, float)) or isinstance(v, bool)):
+                raise ValueError(f"{f.name} must be a number, got {v!r}")
+        if self.epochs < 1 and self.steps < 1:
+            raise ValueError("give epochs >= 1 or steps >= 1")
+        if self.batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise ValueError(f"lr must be > 0, got {self.lr}")
+        if self.device not in ("cpu", "cuda", "auto"):
+            raise ValueError(f"device must be cpu, cuda or auto, got {self.device!r}")
+        for name in ("steps", "epoch_size", "warmup_steps", "workers", "val_frames", "stop_after"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.log_every < 1 or self.checkpoint_every < 1:
+            raise ValueError("log_every and checkpoint_every must be >= 1")
+        return self
+
+
+# -- distributed -----------------------------------------------------------------------
+
+
+def _dist() -> tuple[int, int]:
+    """(rank, world size), initialising the process group under torchrun."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return 0, 1
+    import torch.distributed as dist
+
+    if not dist.is_initialized():
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    return dist.get_rank(), dist.get_world_size()
+
+
+# -- schedule and optimiser --------------------------------------------------------------
+
+
+def lr_factor(step: int, total: int, warmup: int, min_ratio: float) -> float:
+    """Multiplier of the peak lr at ``step``: linear warm-up, then cosine to ``min_ratio``."""
+    if warmup and step < warmup:
+        return (step + 1) / warmup
+    progress = min(1.0, (step - warmup) / max(1, total - warmup))
+    return min_ratio + (1 - min_ratio) * 0.5 * (1 + math.cos(math.pi * progress))
+
+
+def make_optimizer(model: torch.nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
+    decay, no_decay = [], []
+    for name, p in model.named_parameters():
+        if not p.requires_grad:
+            continue
+        plain = p.ndim <= 1 or name.endswith(("instance", "point", "speed_query", "traffic_query", "camera", "index"))
+        (no_decay if plain else decay).append(p)
+    groups = [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
+    return torch.optim.AdamW(groups, lr=cfg.lr, betas=(0.9, 0.999))
+
+
+# -- RNG state ----------------------------------------------------------------------------
+
+
+def rng_state() -> dict[str, Any]:
+    np_state = np.random.get_state()
+    return {
+        "torch": torch.get_rng_state(),
+        "numpy": [np_state[0], torch.from_numpy(np_state[1].astype(np.int64)), *np_state[2:]],
+        "python": list(random.getstate()[1]),
+        "python_version": random.getstate()[0],
+    }
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    n = state["numpy"]
+    np.random.set_state((n[0], n[1].numpy().astype(np.uint32), *n[2:]))
+    random.setstate((state["python_version"], tuple(state["python"]), None))
+
+
+# -- epochs ---------------------------------------------------------------------------------
+
+
+def epoch_indices(weights: torch.Tensor, size: int, seed: int, epoch: int) -> torch.Tensor:
+    """The frames of epoch ``epoch``: ``size`` draws by ``weights`` (with replacement), or a permutation."""
+    g = torch.Generator().manual_seed(int(seed) * 1_000_003 + int(epoch))
+    if weights is None:
+        return torch.randperm(size, generator=g)
+    return torch.multinomial(weights, size, replacement=True, generator=g)
+
+
+def _to(labels: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
+    return {k: v.to(device, non_blocking=True) for k, v in labels.items()}
+
+
+@torch.no_grad()
+def validate(model: PHPNet, loss_fn: PHPLoss, cache: FrameCache, batch_size: int, device: torch.device) -> dict:
+    """Mean loss terms and the open-loop metrics on ``cache``."""
+    from php_cli.evaluate.open_loop import OpenLoopMetrics
+
+    model.eval()
+    metrics = OpenLoopMetrics()
+    sums: dict[str, float] = {}
+    n = 0
+    for start in range(0, len(cache), batch_size):
+        idx = torch.arange(start, min(start + batch_size, len(cache)))
+        images, target, labels = cache.batch(idx)
+        out = model(images.to(device), target.to(device))
+        terms = loss_fn(out, _to(labels, device))
+        for k in ("loss", *TERMS, "edge_error_m"):
+            sums[k] = sums.get(k, 0.0) + float(terms[k]) * len(idx)
+        n += len(idx)
+        metrics.update(outputs_to_numpy(out), {k: v.numpy() for k, v in labels.items()})
+    model.train()
+    result = {"loss": {k: v / max(n, 1) for k, v in sums.items()}, "frames": n}
+    result.update(metrics.compute())
+    return result
+
+
+def _score(val: dict) -> float:
+    """Higher is better: the mean Chamfer AP when there is one, else minus the loss."""
+    for key in ("map", "mAP", "chamfer_map"):
+        if isinstance(val.get(key), (int, float)):
+            return float(val[key])
+    return -float(val["loss"]["loss"])
+
+
+# -- the run ----------------------------------------------------------------------------------
+
+
+def prepare_run_dir(out: Path, *, resume: bool, overwrite: bool) -> None:
+    """Refuse a non-empty ``out`` unless resuming or overwriting (checked before any work)."""
+    if out.exists() and not out.is_dir():
+        raise DatasetError(out, "exists and is not a folder")
+    if resume:
+        if not (out / "last.pt").is_file():
+            raise CheckpointError(out / "last.pt", "no checkpoint to resume from")
+        return
+    if out.exists() and any(out.iterdir()) and not overwrite:
+        raise DatasetError(out, "is not empty; pass --overwrite to replace it or --resume to continue it")
+
+
+def train(
+    datasets: list[str],
+    out: str | os.PathLike,
+    model_cfg: ModelConfig,
+    cfg: TrainConfig,
+    *,
+    val: str | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: bool = True,
+    limit: int | None = None,
+) -> dict[str, Any]:
+    """Train and write the run folder; returns the summary that ``php train`` prints."""
+    out = Path(out)
+    cfg.validate()
+    cfg = replace(cfg, model=model_cfg)
+    rank, world = _dist()
+    prepare_run_dir(out, resume=resume, overwrite=overwrite)
+    resumed = load_checkpoint(out / "last.pt") if resume else None
+    if resumed is not None:
+        model_cfg = ModelConfig.from_dict(dict(resumed["model_config"]))
+    train_sets = open_datasets(datasets)
+    label_cfg: LabelConfig = train_sets[0].config
+    cameras = tuple(c for c in train_sets[0].camera_names)
+    if resumed is not None:
+        if (model_cfg.nd, model_cfg.np) != (label_cfg.nd, label_cfg.np):
+            raise CheckpointError(
+                out / "last.pt",
+                f"has N_d x N_p {model_cfg.nd}x{model_cfg.np}, the datasets label {label_cfg.nd}x{label_cfg.np}",
+            )
+    else:
+        model_cfg = replace(
+            model_cfg, nd=label_cfg.nd, np=label_cfg.np, bev_range=tuple(label_cfg.bev_range), cameras=cameras
+        ).validate()
+    val_sets = open_datasets([val]) if val else []
+    if val_sets:
+        v = val_sets[0].config
+        if (v.nd, v.np, tuple(v.bev_range)) != (label_cfg.nd, label_cfg.np, tuple(label_cfg.bev_range)):
+            raise DatasetError(val_sets[0].root, "labels other N_d / N_p / BEV range than the training datasets")
+
+    device = resolve_device(cfg.device)
+    if device.type == "cuda" and world > 1:
+        device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", rank)))
+    if cfg.workers:
+        torch.set_num_threads(cfg.workers)
+    elif world > 1 and device.type == "cpu":
+        torch.set_num_threads(max(1, (os.cpu_count() or 1) // world))
+
+    if rank == 0:
+        if not resume and out.exists() and overwrite:
+            shutil.rmtree(out)
+        out.mkdir(parents=True, exist_ok=True)
+
+    show = progress and rank == 0
+    cache = load_frames(train_sets, model_cfg.cameras, model_cfg.image_size, progress=show, limit=limit)
+    val_cache = (
+        load_frames(val_sets, model_cfg.cameras, model_cfg.image_size, progress=show, limit=cfg.val_frames or None)
+        if val_sets
+        else None
+    )
+    rig = train_sets[0].cameras
+
+    torch.manual_seed(cfg.seed)
+    np.random.seed(cfg.seed)
+    random.seed(cfg.seed)
+    model = PHPNet(model_cfg).to(device)
+    loss_fn = PHPLoss(model_cfg).to(device)
+    optimizer = make_optimizer(model, cfg)
+    epoch_size = cfg.epoch_size or len(cache)
+    per_step = cfg.batch_size * world
+    steps_per_epoch = max(1, epoch_size // per_step)
+    total = cfg.steps or cfg.epochs * steps_per_epoch
+    scheduler = torch.optim.lr_scheduler.LambdaLR(
+        optimizer, lambda s: lr_factor(s, total, cfg.warmup_steps, cfg.min_lr_ratio)
+    )
+    step, best = 0, -math.inf
+    if resumed is not None:
+        try:
+            model.load_state_dict(resumed["model"])
+            optimizer.load_state_dict(resumed["optimizer"])
+            scheduler.load_state_dict(resumed["scheduler"])
+            set_rng_state(resumed["rng"])
+        except (KeyError, ValueError, RuntimeError) as e:
+            raise CheckpointError(out / "last.pt", f"cannot resume from it ({e})") from e
+        step, best = int(resumed["step"]), float(resumed.get("best", -math.inf))
+
+    net = model
+    if world > 1:
+        net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+    weights = sample_weights(cache, cfg.balance, cfg.junction_boost) if cfg.balance or cfg.junction_boost else None
+    amp = cfg.amp and device.type == "cuda"
+
+    base = {
+        "model_config": model_cfg.to_dict(),
+        "label_config": label_cfg.to_dict(),
+        "train_config": asdict(cfg),
+        "camera_rig": rig.to_dict() if rig is not None else None,
+        "datasets": cache.sources,
+        "val_dataset": val_cache.sources if val_cache is not None else [],
+    }
+    if rank == 0:
+        (out / "config.json").write_text(json.dumps({k: v for k, v in base.items()}, indent=2) + "\n")
+
+    def checkpoint(path: Path, epoch: int) -> None:
+        if rank != 0:
+            return
+        save_checkpoint(
+            {
+                **base,
+                "model": model.state_dict(),
+                "optimizer": optimizer.state_dict(),
+                "scheduler": scheduler.state_dict(),
+                "rng": rng_state(),
+                "step": step,
+                "epoch": epoch,
+                "best": best,
+            },
+            path,
+        )
+
+    log = (out / "metrics.jsonl").open("a") if rank == 0 else None
+
+    def write(record: dict) -> None:
+        if log is not None:
+            log.write(json.dumps(record) + "\n")
+            log.flush()
+
+    bar = tqdm(total=total, initial=step, desc="train", unit="step", disable=not show, file=sys.stderr)
+    stopped_at = step + cfg.stop_after if cfg.stop_after else None
+    window: dict[str, float] = {}
+    t_window, n_window = time.perf_counter(), 0
+    model.train()
+    epoch = step // steps_per_epoch
+    while step < total:
+        order = epoch_indices(weights, epoch_size, cfg.seed, epoch)
+        first = step - epoch * steps_per_epoch
+        for b in range(first, steps_per_epoch):
+            if step >= total or (stopped_at is not None and step >= stopped_at):
+                break
+            chunk = order[b * per_step : (b + 1) * per_step][rank * cfg.batch_size : (rank + 1) * cfg.batch_size]
+            images, target, labels = cache.batch(chunk)
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp):
+                outputs = net(images.to(device, non_blocking=True), target.to(device))
+            terms = loss_fn({k: v.float() for k, v in outputs.items()}, _to(labels, device))
+            optimizer.zero_grad(set_to_none=True)
+            terms["loss"].backward()
+            if cfg.grad_clip:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+            optimizer.step()
+            scheduler.step()
+            step += 1
+            n_window += len(chunk) * world
+            for k in ("loss", *TERMS, "edge_error_m"):
+                window[k] = window.get(k, 0.0) + float(terms[k].detach())
+            bar.update(1)
+            bar.set_postfix(loss=f"{float(terms['loss']):.3f}")
+            if step % cfg.log_every == 0 or step == total:
+                dt = time.perf_counter() - t_window
+                k_steps = cfg.log_every if step % cfg.log_every == 0 else (step % cfg.log_every)
+                record = {"step": step, "epoch": epoch, "lr": scheduler.get_last_lr()[0]}
+                record.update({k: v / max(k_steps, 1) for k, v in window.items()})
+                record["samples_per_s"] = n_window / dt if dt > 0 else None
+                write(record)
+                window, t_window, n_window = {}, time.perf_counter(), 0
+            if step % cfg.checkpoint_every == 0:
+                checkpoint(out / "last.pt", epoch)
+        else:
+            epoch += 1
+            if val_cache is not None and rank == 0:
+                result = validate(model, loss_fn, val_cache, max(cfg.batch_size, 8), device)
+                write({"step": step, "epoch": epoch, "val": result})
+                if _score(result) > best:
+                    best = _score(result)
+                    checkpoint(out / "best.pt", epoch)
+            checkpoint(out / "last.pt", epoch)
+            continue
+        break
+    bar.close()
+    finished = step >= total
+    if finished and val_cache is not None and rank == 0 and step % steps_per_epoch:
+        result = validate(model, loss_fn, val_cache, max(cfg.batch_size, 8), device)
+        write({"step": step, "epoch": epoch, "val": result})
+        if _score(result) > best:
+            best = _score(result)
+            checkpoint(out / "best.pt", epoch)
+    checkpoint(out / "last.pt", epoch)
+    if val_cache is None or not (out / "best.pt").exists():
+        if rank == 0:
+            shutil.copyfile(out / "last.pt", out / "best.pt")
+    if world > 1:
+        import torch.distributed as dist
+
+        dist.barrier()
+        dist.destroy_process_group()
+    if log is not None:
+        log.close()
+        try:
+            from php_cli.train.curves import draw_curves
+
+            draw_curves(out / "metrics.jsonl", out / "curves.png")
+        except ImportError:
+            pass
+    return {
+        "run": str(out),
+        "best": str(out / "best.pt"),
+        "last": str(out / "last.pt"),
+        "steps": step,
+        "total_steps": total,
+        "finished": finished,
+        "frames": len(cache),
+        "preset": model_cfg.preset,
+        "best_score": best if math.isfinite(best) else None,
+    }
