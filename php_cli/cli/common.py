@@ -27,13 +27,6 @@ def emit(obj: Any) -> None:
     sys.stdout.flush()
 
 
-def parse_list(value: str | None) -> list[str]:
-    """``"a,b, c"`` -> ``["a", "b", "c"]``; empty or None -> ``[]``."""
-    if not value:
-        return []
-    return [v.strip() for v in value.split(",") if v.strip()]
-
-
 @contextmanager
 def echo_warnings() -> Iterator[None]:
     """Every warning raised inside as one ``Warning: ...`` line on stderr (also when it fails)."""
@@ -59,7 +52,6 @@ def output_option(*aliases: str, required: bool = True, what: str = "output data
                         callback=check, **kwargs)  # fmt: skip
 
 
-seed_option = click.option("--seed", type=int, default=0, show_default=True, help="Base random seed.")
 overwrite_option = click.option("--overwrite", is_flag=True, help="Replace a non-empty output folder.")
 resume_option = click.option("--resume", is_flag=True, help="Continue a run that stopped; keep what it finished.")
 

@@ -14,6 +14,7 @@ import click
 from php_cli.cli.common import AtLeast, BadInput, echo_warnings, emit, overwrite_option, resume_option, workers_option
 from php_cli.cli.config import config_options, resolve_config
 from php_cli.dataset.format import DatasetError
+from php_cli.drive.agents import AGENT_KINDS
 from php_cli.evaluate import closed_loop as cl
 from php_cli.evaluate.scoring import COUNTED_KINDS, summarise
 from php_cli.evaluate.suites import SuiteError, load_suite
@@ -90,7 +91,7 @@ def table(summary: dict[str, Any], title: str) -> str:
     if lat["mean_ms"]:
         stages = ", ".join(f"{k} {v:.1f} ms" for k, v in lat["mean_ms"].items())
         fps = f"{lat['fps']:.1f}" if lat["fps"] else "-"
-        lines.append(f"latency per agent step: {stages}; agent FPS {fps} (model + interpreter + MPC)")
+        lines.append(f"latency per agent step: {stages}; agent FPS {fps} (perception + interpreter + MPC)")
     if not summary["complete"]:
         lines.append(f"partial: {summary['routes']} of {summary['suite_routes']} routes")
     return "\n".join(lines)
@@ -170,20 +171,33 @@ def run_open_loop_cli(labelled: str, checkpoint: str | None, device: str, frames
 
 @click.command(name="eval")
 @click.argument("merge_dirs", nargs=-1, type=str, metavar="[RUN]...")
-@click.option("--agent", "agent_kind", type=str, default=None, metavar="php|privileged|autopilot",
-              help="Who drives: the network (php), the ground-truth double-edge (privileged), the expert (autopilot).")
+@click.option(
+    "--agent",
+    "agent_kind",
+    type=str,
+    default=None,
+    metavar="php|privileged|autopilot",
+    help="Who drives: the network (php), the ground-truth double-edge (privileged), the expert (autopilot).",
+)
 @click.option("--checkpoint", type=str, default=None, help="The php agent's checkpoint (- reads php train's line).")
 @click.option("--suite", type=str, default=None, help="Route suite: short, long, routes42, or a suite JSON file.")
 @click.option("-o", "--output", type=str, default=None, help="The run folder.")
 @click.option("--routes", "routes_slice", type=str, default=None, help="Evaluate only routes i:j of the suite.")
 @click.option("--record", is_flag=True, help="Write OUT/videos/NNN.mp4 per route.")
-@click.option("--agent-hz", type=float, default=None,
-              help="Agent steps per simulated second (default: every 0.1 s physics step).")
+@click.option(
+    "--agent-hz", type=float, default=None, help="Agent steps per simulated second (default: every 0.1 s physics step)."
+)
 @click.option("--no-dlf", is_flag=True, help="Interpreter without double-edge late fusion (Table IV row C).")
 @click.option("--device", type=str, default="cpu", show_default=True, help="Torch device of the php agent.")
 @click.option("--merge", is_flag=True, help="Join the run folders RUN... (slices of one suite) into -o OUT.")
-@click.option("--open-loop", "open_loop", type=str, default=None, metavar="LABELLED",
-              help="Open-loop perception metrics of --checkpoint on a labelled dataset instead.")
+@click.option(
+    "--open-loop",
+    "open_loop",
+    type=str,
+    default=None,
+    metavar="LABELLED",
+    help="Open-loop perception metrics of --checkpoint on a labelled dataset instead.",
+)
 @click.option("--frames", type=AtLeast(1), default=None, help="--open-loop: frames spread over the dataset.")
 @config_options(cl.EvalConfig, only=("timeout_per_m", "pedestrians"))
 @workers_option
@@ -223,9 +237,9 @@ def eval_cmd(ctx: click.Context, merge_dirs: tuple[str, ...], agent_kind: str, c
 
 def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, record, agent_hz, no_dlf, device,
                  workers, resume, overwrite, params) -> None:  # fmt: skip
-    if agent_kind not in cl.AGENT_KINDS:
+    if agent_kind not in AGENT_KINDS:
         what = "missing" if agent_kind is None else f"unknown agent {agent_kind!r}"
-        raise BadInput(f"--agent: {what}; choose one of {', '.join(cl.AGENT_KINDS)}")
+        raise BadInput(f"--agent: {what}; choose one of {', '.join(AGENT_KINDS)}")
     if agent_hz is not None and not agent_hz > 0:
         raise BadInput(f"--agent-hz: must be positive, not {agent_hz}")
     if not suite_name:
@@ -247,8 +261,11 @@ def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, 
     if agent_kind == "php":
         if not checkpoint:
             raise BadInput("--agent php: needs --checkpoint CKPT (or - to read it from stdin)")
+        from php_cli.model.checkpoint import load_checkpoint
+
         try:
             checkpoint = _checkpoint_path(checkpoint)
+            load_checkpoint(checkpoint)  # a missing, truncated or foreign file fails here, before anything is written
             ckpt_id = checkpoint_identity(checkpoint)
         except DatasetError as e:
             raise BadInput(str(e)) from None

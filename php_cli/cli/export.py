@@ -93,7 +93,10 @@ def export(
                 from php_cli.model.checkpoint import checkpoint_from_stdin
 
                 path = checkpoint_from_stdin(sys.stdin.read()) if checkpoint == "-" else checkpoint
-                predictor = load_predictor(path, cfg.device)
+                try:
+                    predictor = load_predictor(path, cfg.device)
+                except ValueError as e:  # a device that is not there
+                    raise BadInput(str(e)) from e
             summary = export_dataset(
                 dataset,
                 None if stream else output,

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import warnings
+from pathlib import Path
 
 import click
 
-from php_cli.cli.common import BadInput, emit
-from php_cli.dataset.format import DatasetError
+from php_cli.cli.common import BadInput, echo_warnings, emit, output_option
+from php_cli.dataset.format import DatasetError, atomic_write_json
 from php_cli.dataset.reader import validate
 
 
@@ -30,35 +30,37 @@ def _summary(report: dict) -> str:
     return "\n".join(f"{name + ':':<16}{value}" for name, value in rows)
 
 
-def _echo_warnings(caught: list[warnings.WarningMessage]) -> None:
-    for w in caught:
-        click.echo(f"Warning: {w.message}", err=True)
-
-
 @click.command(name="info")
 @click.argument("dataset", type=click.Path(file_okay=True, dir_okay=True, path_type=str))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a table.")
-def info(dataset: str, as_json: bool) -> None:
+@output_option(required=False, what="JSON file the report is also written to; its path is printed")
+def info(dataset: str, as_json: bool, output: str | None) -> None:
     """Summarise DATASET (raw or labelled) and check every shard against its meta.
 
     Prints kind, episodes, frames, towns, weathers, format version, shards and size on
     disk. Exit 0 when the dataset is valid; 2 with one ``Error:`` line naming the bad
-    file otherwise.
+    file otherwise. The check is the one every command runs before it reads a dataset
+    (php_cli.dataset.reader.validate), here with every shard decoded.
 
     \b
     Example:
       php info raw
       php info labelled --json | jq .frames
+      php info raw -o runs/raw-report.json
     """
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+        with echo_warnings():
             report = validate(dataset)
     except DatasetError as e:
         raise BadInput(str(e)) from e
-    finally:
-        _echo_warnings(caught)
-    if as_json:
+    if output is not None:
+        out = Path(output)
+        if out.is_dir():
+            raise BadInput(f"{out}: is a folder; name a JSON file")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(out, report)
+        click.echo(str(out))
+    elif as_json:
         emit(report)
     else:
         click.echo(_summary(report))

@@ -51,7 +51,7 @@ def _progress(total: int):
 @click.command(name="label")
 @click.argument("raw", type=str)
 @output_option(what="labelled dataset folder")
-@config_options(LabelConfig, only=("bev_range", "nd", "np", "plan_distance", "signal_distance"))
+@config_options(LabelConfig, only=("bev_range", "nd", "np", "plan_distance"))
 @workers_option
 @resume_option
 @overwrite_option

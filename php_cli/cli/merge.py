@@ -2,23 +2,16 @@
 
 from __future__ import annotations
 
-import warnings
-
 import click
 
-from php_cli.cli.common import BadInput, emit, overwrite_option
+from php_cli.cli.common import BadInput, echo_warnings, emit, output_option, overwrite_option
 from php_cli.dataset.format import DatasetError
 from php_cli.dataset.merge import merge as merge_datasets
 
 
-def _echo_warnings(caught: list[warnings.WarningMessage]) -> None:
-    for w in caught:
-        click.echo(f"Warning: {w.message}", err=True)
-
-
 @click.command(name="merge")
 @click.argument("sources", nargs=-1, required=True, type=click.Path(path_type=str))
-@click.option("-o", "--output", "output", required=True, type=click.Path(path_type=str), help="Output dataset folder.")
+@output_option()
 @overwrite_option
 def merge(sources: tuple[str, ...], output: str, overwrite: bool) -> None:
     """Merge the datasets SOURCES into one dataset at OUTPUT.
@@ -33,11 +26,8 @@ def merge(sources: tuple[str, ...], output: str, overwrite: bool) -> None:
       php merge raw-part0 raw-part1 raw-part2 -o raw
     """
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+        with echo_warnings():
             summary = merge_datasets(list(sources), output, overwrite=overwrite)
     except DatasetError as e:
         raise BadInput(str(e)) from e
-    finally:
-        _echo_warnings(caught)
     emit(summary)

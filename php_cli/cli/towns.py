@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from php_cli.cli.common import BadInput, emit
+from php_cli.cli.common import BadInput, emit, output_option
 
 COLUMNS = [  # (JSON key, table header)
     ("name", "name"),
@@ -37,14 +37,8 @@ def format_table(rows: list[dict]) -> str:
 @click.command("towns")
 @click.argument("names", nargs=-1)
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON list, one object per town, instead of a table.")
-@click.option(
-    "--png",
-    "png_dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=None,
-    help="Also draw a top-down overview of each town to DIR/town_<name>.png.",
-)
-def towns(names: tuple[str, ...], as_json: bool, png_dir: Path | None) -> None:
+@output_option("--png", required=False, what="folder each town's top-down overview is drawn to (DIR/town_<name>.png)")
+def towns(names: tuple[str, ...], as_json: bool, output: str | None) -> None:
     """List the towns (all of them, or NAMES): split, lanes, lane km, junctions, longest route.
 
     max_route_km is the longest shortest route between two lanes of the town.
@@ -53,7 +47,7 @@ def towns(names: tuple[str, ...], as_json: bool, png_dir: Path | None) -> None:
     Example:
       php towns
       php towns --json | jq -r '.[] | select(.split == "eval") | .name'
-      php towns city suburb --png /tmp/towns
+      php towns city suburb -o /tmp/towns
     """
     from php_cli.world.towns import TOWN_NAMES, get_town, summary
 
@@ -65,10 +59,10 @@ def towns(names: tuple[str, ...], as_json: bool, png_dir: Path | None) -> None:
         town = get_town(name)
         facts = summary(town)
         rows.append({k: facts[k] for k, _ in COLUMNS})
-        if png_dir is not None:
+        if output is not None:
             from php_cli.world.towns.plot import save_png
 
-            path = save_png(town, png_dir / f"town_{name}.png")
+            path = save_png(town, Path(output) / f"town_{name}.png")
             click.echo(f"wrote {path}", err=True)
     if as_json:
         emit(rows)

@@ -4,7 +4,8 @@ The sources must share kind, format major version (``Dataset`` refuses any major
 this php's), columns (names, order, Arrow types), key fields, fps and cameras. Episodes are identified by the key fields; one in two
 sources is an error. The output renumbers episodes ``0..N-1`` in the order of their key
 tuples (e.g. ``(town, seed)``) and rewrites the frames into fresh shards through
-``DatasetWriter`` in a temporary sibling folder, so a failure leaves no partial output.
+``DatasetWriter`` in its staging sibling folder, so a failure leaves no partial output.
+Every source is validated first (``reader.validate``, as ``php info`` does).
 Its info unions towns, weathers and seeds, recounts, keeps ``config`` when all sources
 agree on it (else null) and lists every source's config in ``configs`` and each source
 in ``sources``.
@@ -20,7 +21,7 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from php_cli.dataset.format import DatasetError, schema_difference
-from php_cli.dataset.reader import Dataset
+from php_cli.dataset.reader import Dataset, validate
 from php_cli.dataset.writer import MAX_SHARD_BYTES, OWNED_INFO_KEYS, DatasetWriter, sort_token
 
 # info.json entries merge computes itself rather than carrying over from the sources.
@@ -82,6 +83,8 @@ def merge(
     for s in sources:
         if Path(s).exists() and out.exists() and Path(s).resolve() == out.resolve():
             raise DatasetError(out, "is also one of the sources")
+    for s in sources:
+        validate(s, decode=False)  # the check every command runs; the frames are decoded as they are copied
     datasets = [Dataset(s) for s in sources]
     first = datasets[0]
     for d in datasets[1:]:

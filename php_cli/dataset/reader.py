@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -196,8 +196,9 @@ def size_on_disk(root: Path) -> int:
     return total
 
 
-def _check_shard(root: Path, shard: int, features: dict[str, dict], ranges: list[tuple[int, int, int]],
-                 decode: bool = True) -> None:
+def _check_shard(
+    root: Path, shard: int, features: dict[str, dict], ranges: list[tuple[int, int, int]], decode: bool = True
+) -> None:
     """Decode one shard fully and check it against the meta's features and row ranges.
 
     :param ranges: ``(row_start, row_stop, episode_index)`` of the episodes the meta puts here
@@ -233,30 +234,51 @@ def _check_shard(root: Path, shard: int, features: dict[str, dict], ranges: list
             raise DatasetError(path, f"rows {start}:{stop} are not all episode {index}")
         if not np.array_equal(frame_index[start:stop], np.arange(stop - start)):
             raise DatasetError(path, f"episode {index}: frame_index does not run 0..{stop - start - 1}")
+    size, digest = _check_sidecar(root, shard, ranges)
+    if path.stat().st_size != size:
+        raise DatasetError(path, f"has {path.stat().st_size} bytes, its sidecar says {size} (truncated or changed)")
+    if file_sha256(path) != digest:
+        raise DatasetError(path, "sha256 differs from its sidecar (corrupt)")
+
+
+def _check_sidecar(root: Path, shard: int, ranges: list[tuple[int, int, int]]) -> tuple[int, str]:
+    """The shard's size [bytes] and sha256 from its sidecar, which must exist and agree with the meta.
+
+    A shard is finished only once its sidecar is written (``writer``), and ``php label``
+    fingerprints a raw dataset from the sidecars, so a missing one makes the dataset invalid.
+    """
     side = sidecar_path(root, shard)
-    if side.is_file():
-        try:
-            meta = json.loads(side.read_text())
-            size, digest = int(meta["bytes"]), str(meta["sha256"])
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            raise DatasetError(side, f"unreadable sidecar ({_problem(e)})") from e
-        if path.stat().st_size != size:
-            raise DatasetError(path, f"has {path.stat().st_size} bytes, its sidecar says {size} (truncated or changed)")
-        if file_sha256(path) != digest:
-            raise DatasetError(path, "sha256 differs from its sidecar (corrupt)")
+    if not side.is_file():
+        raise DatasetError(side, "shard sidecar is missing (the shard is unfinished or the sidecar was deleted)")
+    try:
+        meta = json.loads(side.read_text())
+        size, digest, rows = int(meta["bytes"]), str(meta["sha256"]), int(meta["rows"])
+        listed = sorted(
+            (int(e["row_start"]), int(e["row_stop"]), int(e["key"]["episode_index"])) for e in meta["episodes"]
+        )
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise DatasetError(side, f"unreadable sidecar ({_problem(e)})") from e
+    if rows != ranges[-1][1] or listed != sorted(ranges):
+        raise DatasetError(side, f"its episodes and row ranges differ from {EPISODES_PATH}")
+    return size, digest
 
 
-def validate(root: str | os.PathLike, decode: bool = True) -> dict[str, Any]:
+def validate(root: str | os.PathLike, decode: bool = True, shards: Iterable[int] | None = None) -> dict[str, Any]:
     """Check every shard against the meta; raise DatasetError naming the first bad file.
 
-    ``decode=False`` reads only the index columns and relies on the sidecar's sha256 for
-    the rest of the bytes (any change is still caught, only named less precisely): the
-    quick check a consumer such as ``php label`` runs before it reads.
+    The one validation of every command that reads a dataset (``php info``, ``label``,
+    ``merge``, ``view``), so they agree on what is valid. ``decode=False`` reads only the
+    index columns and relies on the sidecar's sha256 for the rest of the bytes (any change
+    is still caught, only named less precisely): the quick check a consumer such as
+    ``php label`` runs before it reads. ``shards`` limits the reading of shard files to
+    those (``php view`` reads one frame); the meta and every shard's sidecar are checked
+    regardless.
 
     :return: a report: path, kind, format_version, episodes, frames, shards, towns,
         weathers, fps, size_bytes, valid (True), unreferenced (shard files the meta does not list)
     """
     root = Path(root)
+    wanted = None if shards is None else set(shards)
     with Dataset(root) as ds:
         info, episodes = ds.info, ds.episodes
     info_path, episodes_path = root / INFO_PATH, root / EPISODES_PATH
@@ -284,7 +306,12 @@ def validate(root: str | os.PathLike, decode: bool = True) -> dict[str, Any]:
             if start != at:
                 raise DatasetError(episodes_path, f"shard {shard}: episode {index} starts at row {start}, not {at}")
             at = stop
-        _check_shard(root, shard, features, ranges, decode=decode)
+        if wanted is None or shard in wanted:
+            _check_shard(root, shard, features, ranges, decode=decode)
+        else:
+            _check_sidecar(root, shard, ranges)
+            if not shard_path(root, shard).is_file():
+                raise DatasetError(shard_path(root, shard), "shard is missing")
     listed = {shard_path(root, s).name for s in by_shard}
     data = root / DATA_DIR
     unreferenced = (

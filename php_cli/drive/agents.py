@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import time
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +40,7 @@ from php_cli.label.double_edge import DoubleEdgeLabel, label_scene
 from php_cli.sensors.camera import CameraRig
 from php_cli.sensors.weather import get_weather
 from php_cli.world import geometry as geo
+from php_cli.world.scene import SceneState
 from php_cli.world.sim import Episode
 
 AGENT_KINDS = ("php", "privileged", "autopilot")
@@ -151,9 +152,27 @@ class PrivilegedAgent(PlanningAgent):
 
     def perceive(self, episode: Episode) -> DoubleEdgeLabel:
         t0 = time.perf_counter()
-        label = label_scene(episode.scene_state(), self.label_config)
+        label = label_scene(scene_for_ego(episode), self.label_config)
         self.timings["label"].append(time.perf_counter() - t0)
         return label
+
+
+ROUTE_LANES_BEHIND = 2  # route lanes before the expert's that may still carry the ego
+
+
+def scene_for_ego(episode: Episode) -> SceneState:
+    """The episode's scene state with the route lanes widened to those the ego may be on.
+
+    ``Episode.scene_state`` lists the route lanes from the expert's route index on. When an
+    agent drives, the expert still runs and may take a lane change of the route before the
+    ego does; its index then lies past the lane the ego is on, and that lane would get no
+    plan. The lanes a little before the expert's are added; plan still needs the route's
+    path ahead of the ego to cross a section, so lanes behind the ego stay unplanned.
+    """
+    scene = episode.scene_state()
+    i = episode.expert.i
+    before = episode.route.lanes[max(0, i - ROUTE_LANES_BEHIND) : i]
+    return replace(scene, route_lanes=np.concatenate([np.array(before, np.int32), scene.route_lanes]))
 
 
 class PhpAgent(PlanningAgent):

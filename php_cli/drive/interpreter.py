@@ -52,6 +52,7 @@ class InterpreterConfig:
     max_link: float = 14.0  # the chain's next point lies within this (lateral offsets weighted) of the last [m]
     lateral_weight: float = 2.0  # the chain's link length counts lateral offset this many times
     min_step: float = 0.5  # the chain's next point lies at least this far ahead of the last [m]
+    start_behind: float = 1.0  # the chain's first point may lie this far behind the ego's centre [m]
     a_comfort: float = 3.0  # deceleration of the stopping horizon and of the speed profile [m/s^2]
     horizon_margin: float = 5.0  # added to the braking distance v^2 / (2 a_comfort) [m]
     ego_front: float = 2.4  # ego centre to front bumper (EgoVehicle.LENGTH / 2) [m]
@@ -109,27 +110,35 @@ def chain(points: np.ndarray, cfg: InterpreterConfig) -> np.ndarray:
     """Indices of ``points`` (n, 2) [m] in driving order from the ego at (0, 0) heading +x.
 
     Each next point is the nearest one at least ``min_step`` ahead of the last along the
-    chain's current direction, with lateral offsets weighted ``lateral_weight`` times and
+    chain's current direction (the first one: at most ``start_behind`` behind the ego), with lateral offsets weighted ``lateral_weight`` times and
     within ``max_link``; points never picked (behind, duplicates, strays) are left out.
     """
-    n = len(points)
-    used = np.zeros(n, bool)
+    pts = np.asarray(points, float).tolist()  # a few dozen points: plain floats beat numpy calls here
+    free = list(range(len(pts)))
     order: list[int] = []
-    cur = np.zeros(2)
-    head = np.array([1.0, 0.0])
-    for _ in range(n):
-        d = points - cur
-        fwd = d @ head
-        lat = d[:, 1] * head[0] - d[:, 0] * head[1]
-        cost = np.hypot(fwd, cfg.lateral_weight * lat)
-        ok = ~used & (fwd >= cfg.min_step) & (cost <= cfg.max_link)
-        if not ok.any():
+    cx = cy = 0.0
+    hx, hy = 1.0, 0.0
+    lw = cfg.lateral_weight
+    while free:
+        least = cfg.min_step if order else -cfg.start_behind
+        best, best_cost = -1, cfg.max_link
+        for j in free:
+            dx, dy = pts[j][0] - cx, pts[j][1] - cy
+            fwd = dx * hx + dy * hy
+            if fwd < least:
+                continue
+            cost = math.hypot(fwd, lw * (dy * hx - dx * hy))
+            if cost <= best_cost and (best < 0 or cost < best_cost):
+                best, best_cost = j, cost
+        if best < 0:
             break
-        j = int(np.flatnonzero(ok)[np.argmin(cost[ok])])
-        used[j] = True
-        head = d[j] / np.linalg.norm(d[j])
-        cur = points[j]
-        order.append(j)
+        free.remove(best)
+        dx, dy = pts[best][0] - cx, pts[best][1] - cy
+        if order:  # the first link starts at the ego, whose heading is the chain's first direction
+            d = math.hypot(dx, dy)
+            hx, hy = dx / d, dy / d
+        cx, cy = pts[best]
+        order.append(best)
     return np.array(order, dtype=int)
 
 
@@ -181,15 +190,18 @@ def speed_profile(path: np.ndarray, limit: float, cfg: InterpreterConfig) -> np.
     v = np.full(len(path), max(float(limit), 0.0))
     if len(path) < 3:
         return v
-    heading = np.unwrap(np.arctan2(*np.diff(path, axis=0).T[::-1]))
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    mids = (cum[1:] + cum[:-1]) / 2
-    half = cfg.curvature_window / 2
-    lo = np.interp(np.clip(cum - half, mids[0], mids[-1]), mids, heading)
-    hi = np.interp(np.clip(cum + half, mids[0], mids[-1]), mids, heading)
-    width = np.clip(cum + half, mids[0], mids[-1]) - np.clip(cum - half, mids[0], mids[-1])
-    kappa = np.abs(hi - lo) / np.maximum(width, 1e-6)
+    heading = np.unwrap(np.arctan2(*np.diff(path, axis=0).T[::-1]))
+    # Curvature of each segment pair from the heading change over ``curvature_window``; each point
+    # takes the largest one within twice that ahead (the smoothed ends are straighter than the road).
+    w = max(1, int(round(cfg.curvature_window / cfg.spacing)))
+    kappa = np.zeros(len(path))
+    if len(heading) > w:
+        turn = np.abs(heading[w:] - heading[:-w]) / (w * cfg.spacing)
+        kappa[: len(turn)] = turn
+        kappa[len(turn) :] = turn[-1]
+    ahead = np.lib.stride_tricks.sliding_window_view(np.append(kappa, np.full(2 * w, kappa[-1])), 2 * w + 1)
+    kappa = ahead.max(axis=1)[: len(path)]
     v_curve = np.sqrt(cfg.a_lat / np.maximum(kappa, 1e-9))
     v = np.minimum(v, np.maximum(v_curve, min(cfg.min_curve_speed, v.max())))
     # Brake down to each point's speed at a_comfort: v_i <= sqrt(v_{i+1}^2 + 2 a ds).

@@ -15,7 +15,9 @@ nearest each nominal state, speed error against the reference (the path's speed 
 capped by a comfortable stop at the stop point), inputs and input changes. Hard bounds:
 steering, steering rate, acceleration, jerk (the first step's change measured from the
 last applied input). Soft (slack, heavily weighted): speed >= 0 and, on Stop, the
-progress along the path <= the stop point.
+distance driven (the sum of ``v dt``) <= the stop point. The distance driven is never
+less than the progress along the path, and unlike a bound on the progress along the
+path's tangent it cannot be met by steering off the path.
 
 Frame: the ego frame of the current step, the ego at (0, 0) heading +x; the path is
 given in that frame.
@@ -330,7 +332,12 @@ class MPC:
         pv = np.concatenate([states.ravel(), self._p_inputs])
         b = np.einsum("kj,kj->k", norm, p_ref)
         qz = np.stack(
-            [-2 * w_lat * b * norm[:, 0], -2 * w_lat * b * norm[:, 1], -2 * cfg.w_heading * psi_ref, -2 * cfg.w_speed * v_ref],
+            [
+                -2 * w_lat * b * norm[:, 0],
+                -2 * w_lat * b * norm[:, 1],
+                -2 * cfg.w_heading * psi_ref,
+                -2 * cfg.w_speed * v_ref,
+            ],
             axis=-1,
         )
         q = np.concatenate([qz.ravel(), np.zeros(NU * n), np.full(2 * n, cfg.w_slack)])

@@ -40,7 +40,6 @@ from php_cli.world.traffic import TrafficConfig, footprint, polygons_overlap
 RUN_FORMAT = "php-eval-run"
 ROUTE_FORMAT = "php-eval-route"
 FORMAT_VERSION = 1
-AGENT_KINDS = ("php", "privileged", "autopilot")
 
 
 class Agent(Protocol):
@@ -49,23 +48,9 @@ class Agent(Protocol):
     timings: dict[str, list[float]]  # seconds per stage, one entry per agent step
     last: dict[str, Any]  # the last prediction/label, trajectory and images (for recording)
 
-    def reset(self, episode: Episode) -> None: ...
+    def reset(self, episode: Episode, weather: str | None = None) -> None: ...
 
     def act(self, episode: Episode) -> dict | None: ...
-
-
-class Autopilot:
-    """The expert drives (``act`` returns None); used only while ``php_cli.drive`` is absent."""
-
-    def __init__(self) -> None:
-        self.timings: dict[str, list[float]] = {}
-        self.last: dict[str, Any] = {}
-
-    def reset(self, episode: Episode) -> None:
-        self.last = {}
-
-    def act(self, episode: Episode) -> dict | None:
-        return None
 
 
 @dataclass
@@ -79,14 +64,9 @@ class AgentSpec:
     dlf: bool = True  # double-edge late fusion in the interpreter (Table IV row D vs C)
 
     def make(self) -> Agent:
-        try:
-            from php_cli.drive.agents import make_agent
-        except ModuleNotFoundError as e:
-            if not (e.name or "").startswith("php_cli.drive"):
-                raise
-            if self.kind == "autopilot":
-                return Autopilot()
-            raise ValueError(f"--agent {self.kind}: needs php_cli.drive.agents, which this install lacks") from None
+        """The agent (``php_cli.drive.agents.make_agent``; a bad checkpoint raises its CheckpointError)."""
+        from php_cli.drive.agents import make_agent
+
         return make_agent(self.kind, checkpoint=self.checkpoint, device=self.device, hz=self.hz, dlf=self.dlf)
 
 
@@ -205,8 +185,7 @@ def run_route(
     """
     config = config or EvalConfig()
     episode = Episode(get_town(entry.town), entry.seed, config.episode_config(), route=entry.build_route())
-    episode.weather = entry.weather  # the weather the php agent renders its cameras under
-    agent.reset(episode)
+    agent.reset(episode, entry.weather)  # the weather the php agent renders its cameras under
     start = {k: len(v) for k, v in agent.timings.items()}
     log = InfractionLog(episode)
     t0 = time.perf_counter()
@@ -380,4 +359,3 @@ def parse_slice(text: str, n: int) -> list[int]:
     if not indices:
         raise ValueError(f"--routes {text!r}: no route of the suite's {n} in that slice")
     return indices
-

@@ -74,6 +74,12 @@ class OpenLoopConfig:
 # -- geometry ------------------------------------------------------------------------------
 
 
+def _ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Concatenated ``arange(s, s + n)`` for each start and length."""
+    ends = np.cumsum(lengths)
+    return np.repeat(starts - ends + lengths, lengths) + np.arange(ends[-1] if len(ends) else 0)
+
+
 def resample_edges(edges: np.ndarray, spacing: float, max_points: int = 256) -> tuple[np.ndarray, np.ndarray]:
     """Resample polylines evenly along their arc length.
 
@@ -83,7 +89,8 @@ def resample_edges(edges: np.ndarray, spacing: float, max_points: int = 256) -> 
 
     :param edges: (M, k, 2) polylines [m], k >= 2
     :param spacing: largest distance between samples [m]
-    :return: samples (M, K, 2) float64 [m] with K the largest ``n``, and mask (M, K) of the real ones
+    :return: samples (S, 2) float64 [m], all edges' one after another, and offsets (M + 1,):
+        edge ``m``'s samples are ``samples[offsets[m]:offsets[m + 1]]``
     """
     e = np.asarray(edges, np.float64)
     m, k = e.shape[:2]
@@ -92,34 +99,68 @@ def resample_edges(edges: np.ndarray, spacing: float, max_points: int = 256) -> 
     cum = np.concatenate([np.zeros((m, 1)), np.cumsum(seg_len, axis=1)], axis=1)  # (M, k)
     length = cum[:, -1]
     n = np.clip(np.ceil(length / spacing - 1e-9).astype(np.int64) + 1, 2, max_points)
-    j = np.arange(int(n.max()) if m else 2)
-    s = np.minimum(j / (n - 1)[:, None], 1.0) * length[:, None]  # (M, K) arc length of each sample
-    seg_of = np.clip((cum[:, None, :] <= s[..., None]).sum(-1) - 1, 0, k - 2)
-    start = np.take_along_axis(cum, seg_of, axis=1)
-    along = np.take_along_axis(seg_len, seg_of, axis=1)
+    offsets = np.concatenate([[0], np.cumsum(n)])
+    edge = np.repeat(np.arange(m), n)  # (S,)
+    j = np.arange(offsets[-1]) - offsets[edge]
+    s = np.minimum(j / (n - 1)[edge], 1.0) * length[edge]  # arc length of each sample
+    seg_of = np.clip((cum[edge] <= s[:, None]).sum(-1) - 1, 0, k - 2)
+    start, along = cum[edge, seg_of], seg_len[edge, seg_of]
     t = np.clip(np.divide(s - start, along, out=np.zeros_like(s), where=along > 0), 0.0, 1.0)
-    p0 = np.take_along_axis(e, seg_of[..., None], axis=1)
-    d = np.take_along_axis(seg, seg_of[..., None], axis=1)
-    return p0 + t[..., None] * d, j < n[:, None]
+    return e[edge, seg_of] + t[:, None] * seg[edge, seg_of], offsets
 
 
-def _pair_chamfer(a: np.ndarray, a_mask: np.ndarray, b: np.ndarray, b_mask: np.ndarray) -> np.ndarray:
-    """Chamfer distance of instance pairs: (c, 2 edges, K, 2) against (c, 2 edges, K', 2) -> (c,) [m].
+class _Samples:
+    """Resampled double-edges: instance ``i`` has edges ``2 i`` (left) and ``2 i + 1`` (right)."""
 
-    Per edge ``(mean_a min_b |a - b| + mean_b min_a |a - b|) / 2`` over the real samples,
-    then the mean of the two edges.
+    def __init__(self, points: np.ndarray, spacing: float, max_points: int) -> None:
+        n, n_p = points.shape[:2]
+        self.points, self.offsets = resample_edges(points.reshape(n * 2, n_p // 2, 2), spacing, max_points)
+        self.count = np.diff(self.offsets)
+        starts = self.offsets[:-1]
+        self.lo = np.minimum.reduceat(self.points, starts, axis=0).reshape(n, 2, 2) if n else np.zeros((0, 2, 2))
+        self.hi = np.maximum.reduceat(self.points, starts, axis=0).reshape(n, 2, 2) if n else np.zeros((0, 2, 2))
+
+    def edges(self, instances: np.ndarray) -> np.ndarray:
+        """(c,) instances -> (c, 2) their edges."""
+        return instances[:, None] * 2 + np.arange(2)
+
+    def padded(self, edges: np.ndarray, width: int, pad: float) -> tuple[np.ndarray, np.ndarray]:
+        """Samples of ``edges`` (c, 2) as (c, 2, width, 2) float32, missing ones at ``(pad, pad)``; mask (c, 2, width)."""
+        j = np.arange(width)
+        mask = j < self.count[edges][..., None]
+        idx = np.where(mask, self.offsets[edges][..., None] + j, 0)
+        return np.where(mask[..., None], self.points[idx], pad).astype(np.float32), mask
+
+    def mean_gap(self, edges: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Mean distance [m] of the samples of ``edges`` (c, 2) to a box per edge (c, 2, 2): (c, 2)."""
+        flat = edges.reshape(-1)
+        count = self.count[flat]
+        idx = _ranges(self.offsets[flat], count)
+        owner = np.repeat(np.arange(len(flat)), count)
+        p = self.points[idx]
+        gap = _box_gap(p, p, lo.reshape(-1, 2)[owner], hi.reshape(-1, 2)[owner])
+        return (np.bincount(owner, gap, minlength=len(flat)) / np.maximum(count, 1)).reshape(edges.shape)
+
+
+def _box_gap(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> np.ndarray:
+    """Distance [m] between axis-aligned boxes (corners (..., 2), broadcast); a point is a box with lo = hi."""
+    gap = np.maximum(0.0, np.maximum(lo_b - hi_a, lo_a - hi_b))
+    return np.hypot(gap[..., 0], gap[..., 1])
+
+
+def _pair_chamfer(a: _Samples, ia: np.ndarray, b: _Samples, ib: np.ndarray) -> np.ndarray:
+    """Chamfer distance [m] of instance pairs ``(a's ia[c], b's ib[c])``: (c,).
+
+    Per edge ``(mean_a min_b |a - b| + mean_b min_a |a - b|) / 2`` over the samples, then
+    the mean of the two edges.
     """
-    # Padded samples move far away (a's and b's to opposite sides), so none is ever the
-    # nearest to a real sample, and the means below leave them out.
-    a = np.where(a_mask[..., None], a, _PAD).astype(np.float32)
-    b = np.where(b_mask[..., None], b, -_PAD).astype(np.float32)
-    out = np.empty(len(a))
-    if len(a) == 0:
+    out = np.empty(len(ia))
+    if len(ia) == 0:
         return out
-    # Pairs go in buckets of similar sample counts, each cut to its own longest edge: one
-    # long edge in the batch must not make every pair pay for its padding.
-    na = -(-a_mask.sum(-1).max(-1) // _BUCKET) * _BUCKET
-    nb = -(-b_mask.sum(-1).max(-1) // _BUCKET) * _BUCKET
+    ea, eb = a.edges(ia), b.edges(ib)
+    # Pairs go in buckets of similar sample counts, each padded to its own longest edge only.
+    na = -(-a.count[ea].max(-1, initial=0) // _BUCKET) * _BUCKET
+    nb = -(-b.count[eb].max(-1, initial=0) // _BUCKET) * _BUCKET
     order = np.lexsort((nb, na))
     starts = np.flatnonzero(np.r_[True, (np.diff(na[order]) != 0) | (np.diff(nb[order]) != 0)])
     for s0, s1 in zip(starts, np.r_[starts[1:], len(order)], strict=True):
@@ -128,7 +169,9 @@ def _pair_chamfer(a: np.ndarray, a_mask: np.ndarray, b: np.ndarray, b_mask: np.n
         per = max(1, _CHUNK // (2 * ka * kb))
         for c0 in range(0, len(members), per):
             m = members[c0 : c0 + per]
-            pa, pb, ma, mb = a[m, :, :ka], b[m, :, :kb], a_mask[m, :, :ka], b_mask[m, :, :kb]
+            # Padding of a and of b sits far apart on opposite sides: never the nearest to a real sample.
+            pa, ma = a.padded(ea[m], ka, _PAD)
+            pb, mb = b.padded(eb[m], kb, -_PAD)
             dx = pa[..., :, None, 0] - pb[..., None, :, 0]  # (c, 2, K, K')
             dy = pa[..., :, None, 1] - pb[..., None, :, 1]
             d2 = dx * dx + dy * dy
@@ -138,36 +181,15 @@ def _pair_chamfer(a: np.ndarray, a_mask: np.ndarray, b: np.ndarray, b_mask: np.n
     return out
 
 
-def _box_gap(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> np.ndarray:
-    """Distance [m] between axis-aligned boxes (corners (..., 2), broadcast); a point is a box with lo = hi."""
-    gap = np.maximum(0.0, np.maximum(lo_b - hi_a, lo_a - hi_b))
-    return np.hypot(gap[..., 0], gap[..., 1])
-
-
-def _mean_box_gap(points: np.ndarray, mask: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Mean distance [m] of each edge's real samples (c, 2, K, 2) to a box per edge (c, 2, 2): (c, 2)."""
-    return (_box_gap(points, points, lo[:, :, None], hi[:, :, None]) * mask).sum(-1) / mask.sum(-1)
-
-
-def _instances(points: np.ndarray, spacing: float, max_points: int) -> tuple[np.ndarray, ...]:
-    """(n, np, 2) double-edges -> samples (n, 2, K, 2), mask (n, 2, K), box corners lo, hi (n, 2 edges, 2)."""
-    n, n_p = points.shape[:2]
-    pts, mask = resample_edges(points.reshape(n * 2, n_p // 2, 2), spacing, max_points)
-    pts, mask = pts.reshape(n, 2, -1, 2), mask.reshape(n, 2, -1)
-    lo = np.where(mask[..., None], pts, np.inf).min(axis=2)
-    hi = np.where(mask[..., None], pts, -np.inf).max(axis=2)
-    return pts, mask, lo, hi
-
-
 def _batch_costs(
     pred_points: np.ndarray, gt_points: np.ndarray, gt_valid: np.ndarray, spacing: float, max_points: int, limit: float
 ) -> np.ndarray:
     """Chamfer distances (B, P, G) [m] of every frame's predictions to its valid ground truth; inf where over ``limit``.
 
     Only the pairs that may be within ``limit`` are computed in full: every sample of an
-    edge is at least its distance to the other edge's bounding box from that edge's samples,
-    so the mean of those distances (and, below it, the gap between the two boxes) bounds the
-    Chamfer distance from below.
+    edge is at least its distance to the other edge's bounding box from the other edge's
+    samples, so the mean of those distances (and, below it, the gap between the two boxes)
+    bounds the Chamfer distance from below.
     """
     b, p, n_p = pred_points.shape[:3]
     g = gt_points.shape[1]
@@ -175,20 +197,18 @@ def _batch_costs(
     gt_rows = np.flatnonzero(np.asarray(gt_valid).reshape(-1))
     if len(gt_rows) == 0 or p == 0:
         return cost
-    pp, pm, plo, phi = _instances(np.asarray(pred_points).reshape(b * p, n_p, 2), spacing, max_points)
-    gp, gm, glo, ghi = _instances(np.asarray(gt_points).reshape(b * g, n_p, 2)[gt_rows], spacing, max_points)
+    ps = _Samples(np.asarray(pred_points).reshape(b * p, n_p, 2), spacing, max_points)
+    gs = _Samples(np.asarray(gt_points).reshape(b * g, n_p, 2)[gt_rows], spacing, max_points)
     frame = gt_rows // g
     pred_rows = frame[:, None] * p + np.arange(p)  # (nG, P): the predictions of each gt's frame
-    # First the gap between the edges' boxes, then, for the pairs that pass, the mean distance
-    # of each edge's samples to the other edge's box: both are lower bounds of the distance.
-    bound = _box_gap(glo[:, None], ghi[:, None], plo[pred_rows], phi[pred_rows]).mean(-1)  # (nG, P)
+    bound = _box_gap(gs.lo[:, None], gs.hi[:, None], ps.lo[pred_rows], ps.hi[pred_rows]).mean(-1)  # (nG, P)
     gi, pi = np.nonzero(bound <= limit)
     rows = pred_rows[gi, pi]
-    to_pred = _mean_box_gap(gp[gi], gm[gi], plo[rows], phi[rows])
-    to_gt = _mean_box_gap(pp[rows], pm[rows], glo[gi], ghi[gi])
+    to_pred = gs.mean_gap(gs.edges(gi), ps.lo[rows], ps.hi[rows])
+    to_gt = ps.mean_gap(ps.edges(rows), gs.lo[gi], gs.hi[gi])
     close = ((to_pred + to_gt) / 2).mean(-1) <= limit
     gi, pi, rows = gi[close], pi[close], rows[close]
-    cd = _pair_chamfer(pp[rows], pm[rows], gp[gi], gm[gi])
+    cd = _pair_chamfer(ps, rows, gs, gi)
     keep = cd <= limit
     cost[frame[gi[keep]], pi[keep], gt_rows[gi[keep]] % g] = cd[keep]
     return cost
@@ -263,24 +283,22 @@ def _counts(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
 def average_precision(score: np.ndarray, tp: np.ndarray, num_gt: int) -> np.ndarray:
     """VOC (area) average precision, as MapTR's ``average_precision(mode='area')``, in [0, 1].
 
-    Predictions are ranked by descending score (ties in the given order); the precision
-    envelope (the best precision at any higher recall) is integrated over recall.
+    Predictions are ranked by descending score (ties in the given order). The area under
+    the interpolated curve (precision at recall r = the best precision at any recall >= r)
+    is, since recall grows by ``1 / num_gt`` at each true positive and nowhere else, the sum
+    of that interpolated precision over the true positives, over ``num_gt``.
 
     :param score: (N,) existence scores
     :param tp: (N, T) bool, each prediction a true positive at each threshold
     :param num_gt: ground truth instances
     :return: (T,) AP per threshold; NaN where ``num_gt`` is 0
     """
-    t = tp.shape[1]
     if num_gt == 0:
-        return np.full(t, np.nan)
-    hits = tp[np.argsort(-score, kind="stable")].astype(np.float64).T  # (T, N)
-    ctp = np.cumsum(hits, axis=1)
-    cfp = np.cumsum(1.0 - hits, axis=1)
-    recall = np.concatenate([np.zeros((t, 1)), ctp / num_gt, np.ones((t, 1))], axis=1)
-    precision = np.concatenate([np.zeros((t, 1)), ctp / np.maximum(ctp + cfp, 1.0), np.zeros((t, 1))], axis=1)
-    envelope = np.maximum.accumulate(precision[:, ::-1], axis=1)[:, ::-1]
-    return (np.diff(recall, axis=1) * envelope[:, 1:]).sum(axis=1)
+        return np.full(tp.shape[1], np.nan)
+    hits = tp[np.argsort(-score, kind="stable")].T  # (T, N)
+    precision = np.cumsum(hits, axis=1) / np.arange(1, hits.shape[1] + 1)
+    interpolated = np.maximum.accumulate(precision[:, ::-1], axis=1)[:, ::-1]
+    return (interpolated * hits).sum(axis=1) / num_gt
 
 
 def _key(threshold: float) -> str:

@@ -4,7 +4,8 @@ Each frame (one per physics step, played at real time) puts the front camera bes
 BEV of the ego frame with the ground-truth double-edges (grey, planned points green),
 the agent's predicted double-edges (red, planned points orange) and its path (blue),
 under a line with the time, the speed and the Stop flag with its reason. It reads the
-agent's ``last`` dict (``images``, ``prediction``, ``trajectory``); what the agent does
+agent's ``last`` dict (``images``, ``label``: the php agent's prediction, ``trajectory``,
+``pose``: where it planned); what the agent does
 not provide (the autopilot provides nothing) comes from the episode: the front camera is
 rendered from its scene, the ground truth labelled from it. Written with OpenCV's
 ``mp4v`` codec through a temporary name, renamed when the route ends.
@@ -25,6 +26,7 @@ from php_cli.label.view import BevCanvas
 from php_cli.sensors.camera import CameraRig
 from php_cli.sensors.render import render_views
 from php_cli.sensors.weather import get_weather
+from php_cli.world import geometry as geo
 
 PANEL = 360  # [px] height of both panels
 FONT = cv2.FONT_HERSHEY_SIMPLEX
@@ -55,7 +57,9 @@ class RouteRecorder:
         if front is None:
             front = render_views(scene, self.rig, self.weather, self.rng)["front"]
         truth = label_scene(scene, self.cfg)
-        frame = self.compose(front, truth, last.get("prediction"), last.get("trajectory"), episode)
+        # The php agent's "label" is its prediction; the privileged agent's is the truth drawn twice.
+        path = self._path_now(last, episode)
+        frame = self.compose(front, truth, last.get("label"), last.get("trajectory"), path, episode)
         if self.writer is None:
             h, w = frame.shape[:2]
             self.writer = cv2.VideoWriter(str(self.tmp), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
@@ -64,31 +68,45 @@ class RouteRecorder:
         self.writer.write(frame)
         self.frames += 1
 
+    @staticmethod
+    def _path_now(last: dict, episode: Any) -> np.ndarray | None:
+        """The last plan's path (ego frame at its plan's ``pose``) seen from the ego's pose now."""
+        traj = last.get("trajectory")
+        path = getattr(traj, "path", None)
+        if path is None or len(path) < 2:
+            return None
+        if "pose" not in last:
+            return np.asarray(path, float)
+        ego = episode.ego
+        now = np.array([ego.position[0], ego.position[1], ego.heading])
+        return geo.to_frame(geo.from_frame(np.asarray(path, float), last["pose"]), now)
+
     def compose(self, front: np.ndarray, truth: DoubleEdgeLabel, prediction: DoubleEdgeLabel | None,
-                trajectory: Any, episode: Any) -> np.ndarray:  # fmt: skip
+                trajectory: Any, path: np.ndarray | None, episode: Any) -> np.ndarray:  # fmt: skip
         """One video frame (BGR): the front camera, the BEV, the status line."""
         h, w = front.shape[:2]
         cam = cv2.resize(cv2.cvtColor(front, cv2.COLOR_RGB2BGR), (round(w * PANEL / h), PANEL))
-        bev = self.bev(truth, prediction, trajectory)
+        bev = self.bev(truth, prediction, path)
         body = np.concatenate([cam, bev], axis=1)
         stop = bool(getattr(trajectory, "stop", False))
         reason = getattr(trajectory, "reason", "") or ""
         text = f"t {episode.t:6.1f} s   speed {episode.ego.speed:5.2f} m/s"
         if trajectory is not None:
-            text += f"   target {getattr(trajectory, 'speed', 0.0):5.2f} m/s   " + (f"STOP ({reason})" if stop else "go")
+            text += f"   target {getattr(trajectory, 'speed', 0.0):5.2f} m/s   " + (
+                f"STOP ({reason})" if stop else "go"
+            )
         foot = np.full((28, body.shape[1], 3), 30, np.uint8)
         cv2.putText(foot, text, (8, 19), FONT, 0.5, (0, 0, 255) if stop else (255, 255, 255), 1, cv2.LINE_AA)
         return np.concatenate([body, foot], axis=0)
 
-    def bev(self, truth: DoubleEdgeLabel, prediction: DoubleEdgeLabel | None, trajectory: Any) -> np.ndarray:
+    def bev(self, truth: DoubleEdgeLabel, prediction: DoubleEdgeLabel | None, path: np.ndarray | None) -> np.ndarray:
         h, w = self.canvas.shape
         img = np.full((h, w, 3), 250, np.uint8)
         self._edges(img, truth, (170, 170, 170), (60, 170, 60), 1)
         if prediction is not None:
             self._edges(img, prediction, (40, 40, 220), (0, 140, 255), 2)
-        path = getattr(trajectory, "path", None)
-        if path is not None and len(path) >= 2:
-            px = np.round(self.canvas.to_px(np.asarray(path, float)) * (1 << SHIFT)).astype(np.int32)
+        if path is not None:
+            px = np.round(self.canvas.to_px(path) * (1 << SHIFT)).astype(np.int32)
             cv2.polylines(img, [px], False, (220, 90, 30), 2, cv2.LINE_AA, SHIFT)
         ego = self.canvas.to_px(np.array([[2.25, 0.95], [-2.25, -0.95]]))
         cv2.rectangle(img, tuple(int(v) for v in ego[0]), tuple(int(v) for v in ego[1]), (30, 30, 30), -1)

@@ -33,7 +33,9 @@ COUNTED_KINDS = ("collision_pedestrian", "collision_vehicle", "collision_static"
 END_REASONS = ("completed", "deviation", "blocked", "timeout", "collision", "running")
 # The world has no stop signs (docs/deviations.md), but a record that holds one scores by the leaderboard.
 PENALTIES = {**PENALTY, "stop_sign": 0.80}
-STAGES = ("model", "interpreter", "mpc")  # the agent's stages that count towards its FPS (rendering aside)
+# The agent's stages that count towards its FPS, rendering aside (Table V): perception (the php agent's
+# network, or the privileged agent's live labeller), the interpreter, the MPC.
+STAGES = ("model", "label", "interpreter", "mpc")
 
 
 def route_completion(progress_m: float, length_m: float, reason: str) -> float:
@@ -97,7 +99,7 @@ def _means(scores: Sequence[Mapping[str, Any]]) -> dict[str, float]:
 def latency(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Mean time per agent step of each stage over all routes [ms], and the agent's FPS.
 
-    ``fps`` counts ``STAGES`` (model, interpreter, MPC: the paper's Table V); ``fps_all``
+    ``fps`` counts ``STAGES`` (perception, interpreter, MPC: the paper's Table V); ``fps_all``
     every stage timed, rendering included. Both None when nothing was timed.
     """
     n: Counter[str] = Counter()

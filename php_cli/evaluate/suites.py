@@ -28,6 +28,7 @@ import argparse
 import json
 import zlib
 from dataclasses import dataclass
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -105,12 +106,18 @@ class RouteEntry:
 
     def build_route(self) -> Route:
         """The dense :class:`Route` of this entry in its town."""
-        return RoutePlanner(get_town(self.town)).build(list(self.lanes), self.start_s, self.end_s)
+        return planner(self.town).build(list(self.lanes), self.start_s, self.end_s)
 
     def to_dict(self) -> dict[str, Any]:
         return {"id": self.id, "town": self.town, "seed": self.seed, "weather": self.weather,
                 "lanes": list(self.lanes), "start_s": self.start_s, "end_s": self.end_s,
                 "length_m": self.length_m}  # fmt: skip
+
+
+@lru_cache(maxsize=32)
+def planner(town: str) -> RoutePlanner:
+    """The route planner of town ``town`` (built once per process)."""
+    return RoutePlanner(get_town(town))
 
 
 @dataclass(frozen=True)
@@ -229,13 +236,13 @@ def suite_specs() -> dict[str, SuiteSpec]:
     }  # fmt: skip
 
 
-def _sample(planner: RoutePlanner, spec: SuiteSpec, town_name: str, seed: int) -> Route:
+def _sample(plan: RoutePlanner, spec: SuiteSpec, town_name: str, seed: int) -> Route:
     """A route within the spec's length range (and through a junction if asked), from ``seed``."""
     town = get_town(town_name)
     lo, hi = spec.length or town.route_length
     rng = np.random.default_rng([seed, zlib.crc32(town_name.encode()), 0x5017E])
     for _ in range(500):
-        route = planner.sample(rng, (lo, hi), tries=50)
+        route = plan.sample(rng, (lo, hi), tries=50)
         if not lo <= route.length <= hi:
             continue
         if spec.junction and not any(town.lane(lid).junction for lid in route.lanes):
@@ -248,14 +255,13 @@ def generate_suite(name: str) -> dict[str, Any]:
     """The JSON of package suite ``name``, made afresh (the same output on every call)."""
     spec = suite_specs()[name]
     weathers = list(WEATHERS)
-    planners = {t: RoutePlanner(get_town(t)) for t in spec.towns}
     routes = []
     for k in range(spec.routes):
         town = spec.towns[k % len(spec.towns)]
         seed = SEED_BASE[name] + k
-        route = _sample(planners[town], spec, town, seed)
+        route = _sample(planner(town), spec, town, seed)
         start_s, end_s = round(route.start_s, 2), round(route.end_s, 2)
-        length = planners[town].build(route.lanes, start_s, end_s).length
+        length = planner(town).build(route.lanes, start_s, end_s).length
         for j in range(spec.weathers_per_route):
             weather = weathers[(spec.weathers_per_route * k + j) % len(weathers)]
             suffix = f"-{weather}" if spec.weathers_per_route > 1 else ""

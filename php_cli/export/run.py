@@ -69,7 +69,7 @@ class ExportConfig:
     png: bool = False  # also draw every frame (the paper's Figure 5) as OUT/<frame>.png
     batch_size: int = 8  # frames per network call
     panel: int = 220  # pixels along the side of each BEV panel in the pictures
-    device: str = "cpu"  # where the network runs: cpu or cuda
+    device: str = "cpu"  # where the network runs: cpu, cuda or auto (cuda when there is one)
     interpreter: InterpreterConfig = field(default_factory=InterpreterConfig)  # Path / Speed / Stop constants
 
     def check(self) -> None:
@@ -79,6 +79,8 @@ class ExportConfig:
             raise ConfigError("min_score", f"must be in [0, 1], not {self.min_score}")
         if self.batch_size < 1:
             raise ConfigError("batch_size", f"must be at least 1, not {self.batch_size}")
+        if self.device not in ("cpu", "cuda", "auto") and not self.device.startswith("cuda:"):
+            raise ConfigError("device", f"must be cpu, cuda, cuda:N or auto, not {self.device!r}")
         if self.panel < 64:
             raise ConfigError("panel", f"must be at least 64 px, not {self.panel}")
 
@@ -93,7 +95,7 @@ def load_predictor(path: str | os.PathLike, device: str = "cpu") -> PredictorLik
 def check_compatible(predictor: PredictorLike, source: ExportSource) -> None:
     """Refuse a predictor whose N_d / N_p, BEV range or cameras differ from the dataset's (CheckpointError)."""
     predictor.check_compatible(source.config or predictor.label_config, source.camera_names, str(source.root))
-    extra = sorted(set(source.camera_names) - set(predictor.camera_names))
+    extra = [name for name in source.camera_names if name not in predictor.camera_names]
     if extra:
         raise ExportError(
             Path(str(predictor.path)),

@@ -49,7 +49,7 @@ class GenConfig:
         default_factory=lambda: list(WEATHERS), metadata={"default_help": "all 13", "metavar": "NAME,..."}
     )
     image_size: tuple[int, int] = field(  # camera image width, height [px]: W or WxH
-        default=(224, 224), metadata={"parse": parse_image_size, "metavar": "W[xH]"}
+        default=(224, 224), metadata={"parse": parse_image_size, "metavar": "W[xH]", "default_help": "224x224"}
     )
     image_format: str = field(default="jpg", metadata={"metavar": "[jpg|png]"})  # image encoding
     jpeg_quality: int = 90  # 0..100

@@ -3,6 +3,9 @@
 Ego frame: x forward, y left [m]. Saved inside every labelled dataset (``to_dict``) so
 the labels can be reproduced and the network sized from them; ``from_dict`` reads it
 back (``php_cli.dataset.config_io``) and ``check`` raises ``ConfigError`` naming the field.
+``signal_distance`` is recorded but fixed: the labeller copies the signal the simulator
+stored with each frame, decided at ``SIMULATOR_SIGNAL_DISTANCE``, so another value is
+refused rather than silently ignored (docs/deviations.md).
 """
 
 from __future__ import annotations
@@ -12,6 +15,10 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from php_cli.dataset.config_io import ConfigError, config_from_dict
+
+# php_cli.world.sim.SIGNAL_DISTANCE (a test keeps them equal; importing the simulator here would
+# load highway-env for every label config): the simulator decides the stored ``scene.signal`` with it.
+SIMULATOR_SIGNAL_DISTANCE = 30.0
 
 
 @dataclass
@@ -25,7 +32,9 @@ class LabelConfig:
     nd: int = 30  # N_d: double-edges per frame (lanes kept; the rest padded)
     np: int = 20  # N_p: points per double-edge, N_p/2 on each edge; even, >= 4
     plan_distance: float = 40.0  # D: look-ahead along the expert's path that ``plan`` marks [m]
-    signal_distance: float = 30.0  # range of the light governing the route [m] (applied by the simulator; recorded)
+    signal_distance: float = (
+        SIMULATOR_SIGNAL_DISTANCE  # range of the light governing the route [m]; must be the simulator's
+    )
     min_length: float = 1.0  # clipped lane pieces shorter than this are dropped [m]
 
     @property
@@ -54,6 +63,12 @@ class LabelConfig:
         for key, value in (("plan_distance", self.plan_distance), ("signal_distance", self.signal_distance)):
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(key, f"must be positive [m], got {value!r}")
+        if self.signal_distance != SIMULATOR_SIGNAL_DISTANCE:
+            raise ConfigError(
+                "signal_distance",
+                f"must be {SIMULATOR_SIGNAL_DISTANCE} [m], not {self.signal_distance!r}: the raw frames' signal was "
+                "decided by the simulator at that range (docs/deviations.md)",
+            )
         if not (math.isfinite(self.min_length) and self.min_length >= 0):
             raise ConfigError("min_length", f"must be >= 0 [m], got {self.min_length!r}")
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from php_cli.model.loss import TERMS
 
-VAL_KEYS = ("map", "plan_f1", "int_f1", "dir_f1", "occ_f1", "signal_accuracy")
+VAL_KEYS = ("map", "f1.int", "f1.dir", "f1.occ", "f1.plan", "signal.accuracy", "signal.red.recall")
 
 
 def read_metrics(path: str | os.PathLike) -> tuple[list[dict], list[dict]]:
@@ -23,9 +23,10 @@ def read_metrics(path: str | os.PathLike) -> tuple[list[dict], list[dict]]:
 
 
 def _flat(val: dict, key: str):
-    v = val.get(key)
-    if isinstance(v, dict):
-        v = v.get("f1")
+    """The number at dotted ``key`` of a validation record (``f1.plan``), or None."""
+    v = val
+    for part in key.split("."):
+        v = v.get(part) if isinstance(v, dict) else None
     return v if isinstance(v, (int, float)) else None
 
 
@@ -65,7 +66,8 @@ def draw_curves(metrics: str | os.PathLike, out: str | os.PathLike) -> Path:
     ax.set_ylim(0, 1)
     ax.set_xlabel("step")
     ax.set_title("validation (open loop)")
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     fig.tight_layout()
     out = Path(out)
     fig.savefig(out, dpi=90)

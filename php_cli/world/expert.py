@@ -69,7 +69,7 @@ class Expert:
         self.driver = driver
         self.i = 0  # index in route.lanes of the lane the ego follows
         self.path = LanePath(self._segment(0), route.start_s)
-        self.changing_from: int | None = None  # lane being left during a lane change
+        self.changing_from: list[int] = []  # lanes being left during a lane change (two for a double change)
         self.merge_request: tuple[int, float] | None = None  # (target lane, s there) while a change is due
 
     def _segment(self, i: int) -> list[int]:
@@ -144,14 +144,13 @@ class Expert:
     def act(self, ego, occ: Occupancy, claims) -> dict:
         self._sync(ego)
         target = self.pending_change()
-        if self.changing_from is not None:
+        if self.changing_from:
             lat = self.town.lane(self.path.lanes[0]).lane.local_coordinates(ego.position)[1]
             if abs(lat) < 0.8:
-                self.changing_from = None
-        # One lane change at a time: a second one started mid-change would leave the body over a
-        # lane that nobody then knows it covers (see traffic.build_occupancy).
-        if target is not None and self.changing_from is None and self.path.s > 2.0 and self.gap_is_safe(ego, target, occ):
-            self.changing_from = self.path.lanes[0]
+                self.changing_from = []
+        if target is not None and self.path.s > 2.0 and self.gap_is_safe(ego, target, occ):
+            # A second change started mid-change: the body still covers both lanes it leaves.
+            self.changing_from.append(self.path.lanes[0])
             self.i += 1
             self.path = LanePath(self._segment(self.i), float(self.town.lane(target).lane.local_coordinates(ego.position)[0]))
         target = self.pending_change()

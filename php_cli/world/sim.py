@@ -79,6 +79,7 @@ class Episode:
         self.monitor = InfractionMonitor(town, self.route, self.ego)
         self.t = 0.0
         self.steps = 0
+        self.driven_m = 0.0  # the ego's odometer: length of the path it drove [m]
         self.done = False
         self.reason = ""
         self.timeout = self.cfg.timeout_per_m * self.route.length + 5.0
@@ -111,7 +112,9 @@ class Episode:
         chosen = expert_action if action is None else action
         self.ego.act(dict(chosen))
         self.traffic.step(dt)
+        before = self.ego.position.copy()
         self.ego.step(dt)
+        self.driven_m += float(np.linalg.norm(self.ego.position - before))
         self.last_action = dict(self.ego.action)
         self.t += dt
         self.steps += 1
@@ -119,7 +122,7 @@ class Episode:
         walkers = self.walkers.walkers if self.walkers else []
         hits = self.monitor.check_collisions(self.ego, [*self.traffic.cars, *walkers], self.t)
         for c in self.traffic.cars:
-            if hits and c.crashed_at is None and np.linalg.norm(c.position - self.ego.position) < 6.0:
+            if hits and c.crashed_at is None and np.linalg.norm(c.position - self.ego.position) < self.cfg.traffic.ego_hit_radius:
                 c.crashed_at = self.t
         self.monitor.check_red_light(self.ego, self.lights, self.t)
         lane_state = self.monitor.check_lane(self.ego)
@@ -158,6 +161,7 @@ class Episode:
             "town": self.town.name,
             "seed": self.seed,
             "route_m": round(self.route.length, 1),
+            "driven_m": round(self.driven_m, 1),
             "reason": self.reason or "running",
             "completed": self.reason == "completed",
             "RC": rc,

@@ -23,17 +23,41 @@ from php_cli.world.reservations import Reservations
 from php_cli.world.scene import SIGNAL_RED, SIGNAL_YELLOW
 from php_cli.world.town import Town
 
+FOLLOW_HORIZON = 150.0  # spawns look this far along the paths for vehicles to stop for [m]
+
 
 @dataclass
 class TrafficConfig:
     density: float | None = None  # cars per lane metre near the ego (None: the town's default)
     radius: float = 80.0  # cars are kept within this distance of the ego (cameras see ~80 m) [m]
     spawn_min: float = 50.0  # no car appears closer than this to the ego after the start [m]
+    initial_spawn_min: float = 25.0  # ... and at the start, when the ego stands [m]
+    spawn_spacing: float = 16.0  # no car appears closer than this to another body [m]
+    path_guard: float = 50.0  # within this of the ego, no car appears on the ego's route [m]
+    spawn_decel: float = 2.5  # a new car can stop for what is ahead, and be stopped for, braking this hard [m/s^2]
+    spawn_margin: float = 6.0  # ... with this much room to spare [m]
     despawn: float = 100.0  # cars beyond this are removed [m]
     max_cars: int = 40
     clear_after: float = 1.0  # crashed cars disappear after this [s]
+    ego_hit_radius: float = 6.0  # cars this close to the ego when it hits a car are marked crashed [m]
     lod_distance: float = 45.0  # cars farther than this from the ego re-decide only every ``lod_period`` steps [m]
     lod_period: int = 3
+
+
+def route_offsets(town: Town, ego, horizon: float) -> dict[int, float]:
+    """Lanes of the ego's route ahead (lane changes included) -> metres from the ego to their start."""
+    expert = ego.expert
+    lanes = expert.route.lanes[expert.i :]
+    out = {lanes[0]: -expert.path.s}
+    off = -expert.path.s
+    for prev, lid in zip(lanes, lanes[1:], strict=False):
+        rec = town.lane(prev)
+        if lid not in (rec.left_neighbour, rec.right_neighbour):
+            off += rec.length  # a lane change keeps the offset: the lanes run side by side
+        if off > horizon:
+            break
+        out[lid] = off
+    return out
 
 
 class Car(Vehicle):
@@ -141,23 +165,32 @@ class Traffic:
         )
 
     def populate(self, ego, ego_path_xy: np.ndarray, initial: bool) -> None:
-        """Spawn cars until the radius holds its share; ``initial`` fills from close to the ego."""
+        """Spawn cars until the radius holds its share; ``initial`` fills from close to the ego.
+
+        A new car can stop, braking at ``spawn_decel``, short of whatever is ahead on its path (a
+        junction's entry, another car, the ego) with ``spawn_margin`` to spare; and it never
+        appears where a vehicle behind it on its way (the ego on its route included) could not
+        stop, braking as hard, ``spawn_margin`` behind it.
+        """
+        cfg = self.cfg
         centre = ego.position
         idx, d = self._points_near(centre)
-        want = int(min(self.cfg.max_cars, round(len(idx) * self.density)))
-        lo = 25.0 if initial else self.cfg.spawn_min
+        want = int(min(cfg.max_cars, round(len(idx) * self.density)))
+        lo = cfg.initial_spawn_min if initial else cfg.spawn_min
         cand = idx[d > lo]
         if len(cand) == 0:
             return
         tries = 0
         bodies = [c.position for c in self.cars] + [ego.position]
+        followers = [(c, dict(c.path.ahead(self.town, FOLLOW_HORIZON))) for c in self.cars]
+        followers.append((ego, route_offsets(self.town, ego, FOLLOW_HORIZON)))
         while len(self.cars) < want and tries < 3 * want + 10:
             tries += 1
             k = int(cand[self.rng.integers(len(cand))])
             pos = self._pts[k]
-            if bodies and np.min(np.linalg.norm(np.array(bodies) - pos[None], axis=1)) < 16.0:
+            if bodies and np.min(np.linalg.norm(np.array(bodies) - pos[None], axis=1)) < cfg.spawn_spacing:
                 continue
-            if len(ego_path_xy) and np.linalg.norm(pos - centre) < 50.0:
+            if len(ego_path_xy) and np.linalg.norm(pos - centre) < cfg.path_guard:
                 if np.min(np.linalg.norm(ego_path_xy - pos[None], axis=1)) < 3.0:
                     continue  # never drop a car onto the ego's path right in front of it
             lane = int(self._pt_lane[k])
@@ -166,25 +199,36 @@ class Traffic:
             path = LanePath([lane], s0)
             _extend(path, self.town, self.rng)
             speed = float(self.rng.uniform(0.5, 0.8)) * rec.speed_limit
-            # Never spawn a car that could not stop for what is ahead on its path: a stop line,
-            # another car or the ego.
-            room = rec.length - s0 if rec.signal is not None else np.inf
-            offsets = dict((lid, off) for lid, off in path.ahead(self.town, 120.0))
-            for other in [*self.cars, ego]:
-                other_path = getattr(other, "path", None)
-                if other_path is None or other_path.lanes[0] not in offsets:
-                    continue
-                ahead_m = offsets[other_path.lanes[0]] + other_path.s
-                if ahead_m > 0.0:
-                    room = min(room, ahead_m - other.LENGTH)
+            ahead = path.ahead(self.town, FOLLOW_HORIZON)
+            room = next((off for lid, off in ahead if self.town.lane(lid).junction), np.inf)
+            offsets = dict(ahead)
+            for other, _ in followers:
+                if other.path.lanes[0] in offsets:
+                    ahead_m = offsets[other.path.lanes[0]] + other.path.s
+                    if ahead_m > 0.0:
+                        room = min(room, ahead_m - (other.LENGTH + Car.LENGTH) / 2)
             if np.isfinite(room):
-                speed = min(speed, float(np.sqrt(max(0.0, 2.0 * 2.5 * (room - 6.0)))))
+                speed = min(speed, float(np.sqrt(max(0.0, 2.0 * cfg.spawn_decel * (room - cfg.spawn_margin)))))
+            if any(self._too_close_ahead(other, offs, lane, s0, speed) for other, offs in followers):
+                continue
             car = Car(self.road, self.town, path, speed=speed, params=self.new_params())
             car.driver = self.driver_for(car.params)
             car.serial = self._serial
             self._serial += 1
             self.cars.append(car)
             bodies.append(pos)
+
+    def _too_close_ahead(self, other, offsets: dict[int, float], lane: int, s: float, speed: float) -> bool:
+        """Whether a car put at ``s`` [m] on ``lane`` at ``speed`` [m/s] would be ahead of ``other`` (whose
+        path has ``offsets``, lane -> metres from it to the lane's start) closer than it can stop."""
+        if lane not in offsets:
+            return False
+        ahead_m = offsets[lane] + s
+        if ahead_m <= 0.0:
+            return False
+        gap = ahead_m - (other.LENGTH + Car.LENGTH) / 2
+        u = max(other.speed, 0.0)
+        return gap < max(0.0, u * u - speed * speed) / (2.0 * self.cfg.spawn_decel) + self.cfg.spawn_margin
 
     def despawn(self, ego, t: float) -> None:
         keep = []
@@ -262,8 +306,7 @@ def build_occupancy(town: Town, vehicles: list, walkers: list, walls: list, ligh
         if request is not None:
             on_lane.setdefault(request[0], []).append((request[1], v.LENGTH / 2, max(v.speed, 0.0), v))
         # Mid lane change, the body still covers the lane it leaves.
-        leaving = getattr(getattr(v, "expert", None), "changing_from", None)
-        if leaving is not None:
+        for leaving in getattr(getattr(v, "expert", None), "changing_from", ()):
             s_old = float(town.lane(leaving).lane.local_coordinates(v.position)[0])
             on_lane.setdefault(leaving, []).append((s_old, v.LENGTH / 2, max(v.speed, 0.0), v))
     wall: dict[int, str] = {}

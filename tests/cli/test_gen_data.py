@@ -4,11 +4,9 @@ one ``Error:`` line, exit code 2 and nothing written for bad input."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import cv2
@@ -20,7 +18,6 @@ import pytest
 from click.testing import CliRunner
 
 from php_cli.cli.main import cli
-from php_cli.dataset.format import SHARD_NAME_RE, SIDECAR_NAME_RE, TEMP_NAME_RE
 from php_cli.dataset.reader import Dataset
 from php_cli.gen import run as gen_run
 from php_cli.gen.config import GenConfig
@@ -115,33 +112,42 @@ def test_parts_merge_into_the_whole(d1, tmp_path):
     assert Dataset(tmp_path / "merged").info["config"] == Dataset(out).info["config"]
 
 
+# ``php gen-data`` in a child process that SIGKILLs itself at one fixed point of the writing: after
+# shard 0 is finished (renamed and its sidecar written) and shard 1 renamed, just before shard 1's
+# sidecar would be written. A kill from outside would land wherever the child happens to be.
+KILLED_GEN_DATA = """
+import os, signal, sys
+from php_cli.cli.main import cli
+from php_cli.dataset import writer
+write_json = writer.atomic_write_json
+def write_or_die(path, obj):
+    if path.name == "_shard-00001.episodes.json":
+        os.kill(os.getpid(), signal.SIGKILL)
+    write_json(path, obj)
+writer.atomic_write_json = write_or_die
+cli.main(sys.argv[1:], prog_name="php")
+"""
+
+
 def test_killed_run_resumes_to_the_same_content(tmp_path):
     args = ["--towns", "figure8,roundabout_town", "--episodes", "6", "--frames", "3", "--image-size", "32"]
     whole = tmp_path / "whole"
     assert gen(*args, "-o", whole).exit_code == 0
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "php_cli", "gen-data", *args, "-o", str(out), "--max-shard-mb", "0.000001"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 60
-    while not list((out / "data").glob("_shard-*.episodes.json")):
-        assert proc.poll() is None, proc.stderr.read().decode()
-        assert time.monotonic() < deadline
-        time.sleep(0.005)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    cmd = [sys.executable, "-c", KILLED_GEN_DATA, "gen-data", *args, "-o", str(out), "--max-shard-mb", "0.000001"]
+    proc = subprocess.run(cmd, capture_output=True, timeout=600)  # a guard against a hang only
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()
+    # One episode per shard (a 1-byte bound): shard 0 finished, shard 1 renamed without its sidecar.
     assert not (out / "meta" / "info.json").exists()
-    names = [p.name for p in (out / "data").iterdir()]
-    for name in names:
-        if m := SHARD_NAME_RE.match(name):  # a finished-looking shard is a whole one, with its sidecar
-            side = json.loads((out / "data" / f"_shard-{m.group(1)}.episodes.json").read_text())
-            assert pq.read_metadata(out / "data" / name).num_rows == side["rows"]
-        else:
-            assert SIDECAR_NAME_RE.match(name) or TEMP_NAME_RE.match(name), name
+    names = sorted(p.name for p in (out / "data").iterdir())
+    assert names == ["_shard-00000.episodes.json", "shard-00000.parquet", "shard-00001.parquet"]
+    side = json.loads((out / "data" / "_shard-00000.episodes.json").read_text())
+    assert pq.read_metadata(out / "data" / "shard-00000.parquet").num_rows == side["rows"] == 3
     assert gen(*args, "-o", out).exit_code == 2  # not empty: needs --resume
     result = gen(*args, "-o", out, "--resume")
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
-    assert summary["skipped"] >= 1 and summary["generated"] >= 1 and summary["episodes"] == 6
+    assert (summary["skipped"], summary["generated"], summary["episodes"]) == (1, 5, 6)
     assert content(out).equals(content(whole))
     again = gen(*args, "-o", out, "--resume")
     assert json.loads(again.stdout)["skipped"] == 6 and content(out).equals(content(whole))
@@ -163,12 +169,14 @@ def test_config_file_and_explicit_flags(tmp_path):
     config = tmp_path / "gen.json"
     config.write_text(json.dumps({"towns": ["roundabout_town"], "episodes": 1, "frames": 5, "image-size": "32x24",
                                   "weathers": "ClearNoon,WetNoon", "traffic": {"max_cars": 5}}))  # fmt: skip
-    result = gen("--config", config, "--frames", 2, "-o", tmp_path / "d")
+    result = gen(
+        "--config", config, "--frames", 2, "--set", "traffic.max_cars=7", "--set", "frames=4", "-o", tmp_path / "d"
+    )
     assert result.exit_code == 0, result.output
     ds = Dataset(tmp_path / "d")
-    assert len(ds) == 2  # the flag wins over the file
+    assert len(ds) == 2  # the flag wins over --set and the file
     cfg = GenConfig.from_dict(ds.info["config"])
-    assert (cfg.towns, cfg.frames, cfg.image_size, cfg.traffic.max_cars) == (["roundabout_town"], 2, (32, 24), 5)
+    assert (cfg.towns, cfg.frames, cfg.image_size, cfg.traffic.max_cars) == (["roundabout_town"], 2, (32, 24), 7)
     assert cfg.weathers == ["ClearNoon", "WetNoon"]
 
 
@@ -216,6 +224,11 @@ def test_bad_input_is_one_error_line_and_writes_nothing(tmp_path, no_simulation)
         (["--config", unknown_key], f"{unknown_key}: unknown key 'frame'; known keys: "),
         (["--config", bad_value], f"{bad_value}: traffic.max_cars: must be a number, not 'many'"),
         (["--config", tmp_path / "missing.json"], f"{tmp_path / 'missing.json'}: cannot read the config file"),
+        (["--set", "traffic.max_carz=3"], "--set: unknown key 'traffic.max_carz'; known keys: clear_after, "),
+        (["--set", "pedestrians=maybe"], "--set pedestrians: must be true or false, not 'maybe'"),
+        (["--config", bad_value, "--set", "traffic.radius=-"], f"{bad_value}: traffic.max_cars: must be a number"),
+        (["--workers", "0"], "--workers: must be at least 1, not 0"),
+        (["--workers", "two"], "--workers: must be a number, not 'two'"),
     ]
     for args, message in cases:
         result = gen(*args, "-o", out)

@@ -118,3 +118,34 @@ def test_older_minor_warns_on_stderr(tmp_path, monkeypatch):
 def test_help_has_an_example():
     result = CliRunner().invoke(cli, ["info", "--help"])
     assert result.exit_code == 0 and "Example:" in result.output and "php info raw" in result.output
+
+
+def test_a_deleted_sidecar_makes_the_dataset_invalid(tmp_path):
+    root = make(tmp_path / "raw")
+    (root / "data" / "_shard-00001.episodes.json").unlink()
+    result = run(root)
+    assert result.exit_code == 2 and result.stdout == ""
+    assert result.stderr == (
+        f"Error: {root / 'data' / '_shard-00001.episodes.json'}: shard sidecar is missing "
+        "(the shard is unfinished or the sidecar was deleted)\n"
+    )
+
+
+def test_a_sidecar_that_disagrees_with_the_meta_is_named(tmp_path):
+    root = make(tmp_path / "raw")
+    side = root / "data" / "_shard-00000.episodes.json"
+    doc = json.loads(side.read_text())
+    doc["episodes"][0]["row_stop"] = 2  # the meta says rows 0:3
+    side.write_text(json.dumps(doc))
+    result = run(root)
+    assert result.exit_code == 2
+    assert result.stderr == f"Error: {side}: its episodes and row ranges differ from meta/episodes.parquet\n"
+
+
+def test_output_writes_the_report_to_a_file(tmp_path):
+    root = make(tmp_path / "raw")
+    result = run(root, "-o", tmp_path / "report.json")
+    assert result.exit_code == 0
+    assert result.stdout == f"{tmp_path / 'report.json'}\n"
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert (report["episodes"], report["frames"], report["valid"]) == (2, 6, True)

@@ -176,6 +176,19 @@ def test_bad_input_exits_2_and_writes_nothing(case, raw, tmp_path):
     assert not out.exists() and not staging_path(out).exists()
 
 
+def test_info_and_label_agree_on_a_deleted_sidecar(raw, tmp_path):
+    root = Path(shutil.copytree(raw, tmp_path / "no-sidecar"))
+    (root / "data" / "_shard-00000.episodes.json").unlink()
+    expected = f"Error: {root / 'data' / '_shard-00000.episodes.json'}: shard sidecar is missing"
+    info = CliRunner().invoke(cli, ["info", str(root)])
+    labelled = run(root, "-o", tmp_path / "out")
+    for result in (info, labelled):
+        assert result.exit_code == 2, result.output
+        assert result.stderr.startswith(expected) and result.stderr.count("\n") == 1, result.stderr
+        assert result.stdout == ""
+    assert not (tmp_path / "out").exists() and not staging_path(tmp_path / "out").exists()
+
+
 def test_non_empty_output_is_left_untouched(raw, tmp_path):
     out = tmp_path / "out"
     out.mkdir()
@@ -229,3 +242,17 @@ def test_php_view_draws_a_labelled_frame(raw, tmp_path):
     assert result.exit_code == 0, result.output
     image = cv2.imread(str(png))
     assert image is not None and image.shape[1] > 4 * 200  # four cameras over four BEV panels
+
+    # --topdown-size sizes the BEV panels (it used to be ignored here); --metres is refused
+    from php_cli.label.view import render_labelled_frame
+
+    small = CliRunner().invoke(cli, ["view", str(tmp_path / "lab"), "--frame", "1", "--topdown-size", "150",
+                                     "-o", str(png)])  # fmt: skip
+    assert small.exit_code == 0, small.output
+    assert cv2.imread(str(png)).shape[:2] == render_labelled_frame(tmp_path / "lab", 0, 1, panel=150).shape[:2]
+    assert cv2.imread(str(png)).shape[:2] != image.shape[:2]
+    png.unlink()
+    refused = CliRunner().invoke(cli, ["view", str(tmp_path / "lab"), "--metres", "40", "-o", str(png)])
+    assert refused.exit_code == 2 and refused.stdout == "" and not png.exists()
+    assert refused.stderr.startswith(f"Error: --metres: {tmp_path / 'lab'} is a labelled dataset; its BEV panels span")
+    assert refused.stderr.count("\n") == 1

@@ -57,6 +57,9 @@ def test_selected_towns_and_png(tmp_path):
     assert result.exit_code == 0
     assert [r["name"] for r in json.loads(result.stdout)] == ["suburb"]
     assert (tmp_path / "town_suburb.png").stat().st_size > 1000
+    result = CliRunner().invoke(cli, ["towns", "figure8", "-o", str(tmp_path / "o")])  # -o/--output, as everywhere
+    assert result.exit_code == 0
+    assert (tmp_path / "o" / "town_figure8.png").stat().st_size > 1000
 
 
 def test_unknown_town():

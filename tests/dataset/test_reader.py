@@ -146,8 +146,10 @@ def test_shard_rewritten_with_other_content_fails_the_sidecar_checksum(raw):
     with pytest.raises(DatasetError, match="sidecar") as e:
         validate(raw)
     assert e.value.path == path
-    sidecar_path(raw, 0).unlink()  # without a sidecar only the Parquet checks apply
-    assert validate(raw)["valid"]
+    sidecar_path(raw, 0).unlink()  # a shard without its sidecar is unfinished: invalid, as php label says
+    with pytest.raises(DatasetError, match="shard sidecar is missing") as e:
+        validate(raw)
+    assert e.value.path == sidecar_path(raw, 0)
 
 
 def test_counts_that_disagree_name_info_json(raw):

@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 from dataset_helpers import INFO, PLAN, SCHEMA, episode_table, key_of, same_columns, sorted_frames, write_dataset
 
-from php_cli.dataset.format import DatasetError, shard_path, sidecar_path
+from php_cli.dataset.format import DatasetError, shard_path, sidecar_path, staging_path
 from php_cli.dataset.reader import Dataset, validate
 from php_cli.dataset.writer import DatasetWriter
 
@@ -235,12 +235,37 @@ def test_overwrite_keeps_the_old_dataset_until_finalize(tmp_path):
     gc.collect()
     assert validate(root)["episodes"] == 2
     assert sorted_frames(root).equals(before)
-    assert [p.name.startswith(".raw.tmp-") for p in tmp_path.iterdir() if p.name != "raw"] == [True]
+    assert [p.name for p in tmp_path.iterdir() if p.name != "raw"] == [".raw.partial"]
 
     write_dataset(root, PLAN[2:5], overwrite=True)
     assert validate(root)["episodes"] == 3
     assert [(e["town"], e["seed"]) for e in Dataset(root).episodes.to_pylist()] == PLAN[2:5]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".raw.old-")]
+
+
+def test_atomic_resume_continues_the_staging_folder(tmp_path):
+    root = tmp_path / "raw"
+    w = DatasetWriter(root, "raw", SCHEMA, INFO, atomic=True, max_shard_bytes=1)
+    for i, (town, seed) in enumerate(PLAN[:2]):
+        w.write_episode(key_of(i, town, seed), episode_table(town, seed))
+    w.abort(keep_staging=True)  # an interrupted run: its two finished shards stay staged
+    assert not root.exists() and staging_path(root).is_dir()
+
+    w = DatasetWriter(root, "raw", SCHEMA, INFO, atomic=True, resume=True, max_shard_bytes=1)
+    assert [(k["town"], k["seed"]) for k in w.done_keys()] == PLAN[:2]
+    w.write_episode(key_of(2, *PLAN[2]), episode_table(*PLAN[2]))
+    w.finalize()
+    assert validate(root)["episodes"] == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["raw"]
+
+    # a new run (no resume) starts over: what an abandoned run staged is removed first
+    w = DatasetWriter(root, "raw", SCHEMA, INFO, overwrite=True, max_shard_bytes=1)
+    w.write_episode(key_of(0, *PLAN[3]), episode_table(*PLAN[3]))
+    w.abort(keep_staging=True)
+    w = DatasetWriter(root, "raw", SCHEMA, INFO, overwrite=True)
+    assert w.done_keys() == [] and list((staging_path(root) / "data").iterdir()) == []
+    w.abort()
+    assert validate(root)["episodes"] == 3 and not staging_path(root).exists()
 
 
 def test_abort_removes_the_open_shard_and_the_temporary_folder(tmp_path):

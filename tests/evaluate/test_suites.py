@@ -17,8 +17,13 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def short():
-    return load_suite("short")
+def loaded():
+    return {name: load_suite(name) for name in suites.SUITE_NAMES}
+
+
+@pytest.fixture(scope="module")
+def short(loaded):
+    return loaded["short"]
 
 
 def test_short_is_32_routes_of_70_to_300_m_through_city_junctions(short):
@@ -31,14 +36,14 @@ def test_short_is_32_routes_of_70_to_300_m_through_city_junctions(short):
         assert any(city.lane(lid).junction for lid in r.lanes)
 
 
-def test_long_is_10_routes_of_1_to_2_km():
-    s = load_suite("long")
+def test_long_is_10_routes_of_1_to_2_km(loaded):
+    s = loaded["long"]
     assert len(s.routes) == 10
     assert all(r.town == "city" and 1000.0 <= r.length_m <= 2000.0 for r in s.routes)
 
 
-def test_routes42_is_42_training_routes_under_3_weathers_each():
-    s = load_suite("routes42")
+def test_routes42_is_42_training_routes_under_3_weathers_each(loaded):
+    s = loaded["routes42"]
     assert len(s.routes) == 126
     routes: dict[tuple, set] = {}
     for r in s.routes:
@@ -48,11 +53,11 @@ def test_routes42_is_42_training_routes_under_3_weathers_each():
     assert {key[0] for key in routes} == set(train_towns())
 
 
-def test_seeds_are_outside_what_gen_data_uses_by_default():
+def test_seeds_are_outside_what_gen_data_uses_by_default(loaded):
     # gen-data simulates seed * 100003 + i: with the default base 0, seeds 0 .. episodes - 1.
-    seeds = [r.seed for name in suites.SUITE_NAMES for r in load_suite(name).routes]
+    seeds = [r.seed for s in loaded.values() for r in s.routes]
     assert min(seeds) >= 10**9
-    assert len({(r.town, r.seed) for name in ("short", "long") for r in load_suite(name).routes}) == 42
+    assert len({(r.town, r.seed) for name in ("short", "long") for r in loaded[name].routes}) == 42
 
 
 @pytest.mark.parametrize("name", ["long", "routes42"])

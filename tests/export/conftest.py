@@ -1,40 +1,30 @@
-"""Fixtures for the export tests: the label fixture's raw dataset labelled twice, and stand-in predictors.
-
-``label_predictor`` is a real tiny :class:`Predictor` (its checks, its attributes) whose
-``predict_batch`` returns each frame's own label as a prediction, with probabilities
-chosen here (:func:`prediction_of`), so a test knows every exported value in advance.
-"""
+"""Fixtures for the export tests: a two-episode labelled dataset, its labels, a stand-in predictor."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from php_cli.label.config import LabelConfig
-from php_cli.label.dataset import label_dataset
 from php_cli.label.double_edge import DoubleEdgeLabel
 from php_cli.label.reader import LabelledDataset
-from php_cli.model.prediction import Prediction
-from tests.label.raw_fixture import write_raw
-
-# Two episodes of the label tests' fixture (7 frames, 24x16 px images); no two frames share
-# a target point and a speed, which is how the stand-in predictor recognises a frame.
-EPISODES = [("crossroads", 0, 3), ("straight", 1, 4)]
-SIGNAL_PROB = np.array([0.7, 0.1, 0.1, 0.1], np.float32)
+from tests.export.helpers import LabelPredictor, build_datasets
 
 
 @pytest.fixture(scope="session")
-def raw(tmp_path_factory) -> Path:
-    return write_raw(tmp_path_factory.mktemp("export-raw") / "raw", EPISODES)
+def datasets(tmp_path_factory) -> tuple[Path, Path]:
+    return build_datasets(tmp_path_factory.mktemp("export"))
 
 
 @pytest.fixture(scope="session")
-def labelled(raw, tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("export-lab") / "lab"
-    label_dataset(raw, out, LabelConfig())
-    return out
+def raw(datasets) -> Path:
+    return datasets[0]
+
+
+@pytest.fixture(scope="session")
+def labelled(datasets) -> Path:
+    return datasets[1]
 
 
 @pytest.fixture(scope="session")
@@ -42,57 +32,6 @@ def labels(labelled) -> dict[tuple[int, int], DoubleEdgeLabel]:
     """(episode_index, frame_index) -> label, read straight from the labelled dataset."""
     with LabelledDataset(labelled) as ds:
         return {ds.locate(i): ds.label(i) for i in range(len(ds))}
-
-
-def prediction_of(label: DoubleEdgeLabel) -> Prediction:
-    """A prediction that is ``label`` itself: valid lane ``k`` scores 0.99 - 0.015 k (all >= 0.5), padding 0.05;
-    probabilities 0.8 where the label says 1 and 0.3 where it says 0 (so 0.5 thresholds give the label)."""
-    rank = np.cumsum(label.valid) - 1
-    score = np.where(label.valid, 0.99 - 0.015 * rank, 0.05).astype(np.float32)
-
-    def prob(bits: np.ndarray) -> np.ndarray:
-        return np.where(bits == 1, 0.8, 0.3).astype(np.float32)
-
-    return Prediction.from_arrays(
-        points=label.points,
-        score=score,
-        int_prob=prob(label.int),
-        dir_prob=prob(label.dir),
-        occ_prob=prob(label.occ),
-        plan_prob=prob(label.plan),
-        speed=label.speed,
-        signal_prob=np.roll(SIGNAL_PROB, int(label.signal)),
-        target_point=label.target_point,
-        min_score=0.5,
-    )
-
-
-class LabelPredictor:
-    """Wraps a tiny Predictor; its predictions are the frames' labels, found by target point and speed."""
-
-    def __init__(self, labelled: Path, label_config: LabelConfig, **preset) -> None:
-        from php_cli.model.config import preset as make_preset
-        from php_cli.model.inference import Predictor
-        from php_cli.model.network import PHPNet
-
-        bev = tuple(label_config.bev_range)
-        cfg = make_preset("tiny", nd=label_config.nd, np=label_config.np, bev_range=bev, **preset)
-        self.inner = Predictor(PHPNet(cfg), label_config, path=Path("fake/best.pt"))
-        with LabelledDataset(labelled) as ds:
-            frames = [ds.frame(i) for i in range(len(ds))]
-        self.by_input = {(f["target_point"].tobytes(), f["ego_speed"]): f["label"] for f in frames}
-        assert len(self.by_input) == len(frames)
-        self.batches: list[int] = []
-
-    def __getattr__(self, name):
-        return getattr(self.inner, name)
-
-    def predict_batch(self, images, target_point, ego_speed=None) -> list[Prediction]:
-        assert set(images) == set(self.inner.camera_names)
-        assert all(im.dtype == np.uint8 and im.ndim == 4 for im in images.values())
-        self.batches.append(len(target_point))
-        keys = [(np.asarray(t, np.float32).tobytes(), float(v)) for t, v in zip(target_point, ego_speed, strict=True)]
-        return [prediction_of(self.by_input[k]) for k in keys]
 
 
 @pytest.fixture(scope="session")

@@ -13,7 +13,7 @@ from php_cli.drive.interpreter import interpret
 from php_cli.export import read_double_edges
 from php_cli.export.run import ExportConfig, export_dataset
 from php_cli.model.prediction import Prediction
-from tests.export.conftest import prediction_of
+from tests.export.helpers import prediction_of
 
 jsonschema = pytest.importorskip("jsonschema")
 SCHEMA = json.loads((Path(__file__).parents[2] / "schemas" / "double_edge.schema.json").read_text())

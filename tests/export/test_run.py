@@ -16,7 +16,7 @@ from php_cli.export.frame_view import GAP
 from php_cli.export.run import ExportConfig, ExportError, export_dataset
 from php_cli.label.config import LabelConfig
 from php_cli.model.checkpoint import CheckpointError
-from tests.export.conftest import LabelPredictor
+from tests.export.helpers import LabelPredictor
 
 
 def siblings(out: Path) -> list[str]:
@@ -58,7 +58,12 @@ def test_min_score_drops_low_scoring_lanes(labelled, labels, label_predictor, tm
 def test_pictures_put_prediction_beside_ground_truth(labelled, label_predictor, tmp_path):
     export_dataset(labelled, tmp_path / "gt", ExportConfig(png=True, panel=100), episodes=[0], frames=[1])
     export_dataset(
-        labelled, tmp_path / "pr", ExportConfig(png=True, panel=100), episodes=[0], frames=[1], predictor=label_predictor
+        labelled,
+        tmp_path / "pr",
+        ExportConfig(png=True, panel=100),
+        episodes=[0],
+        frames=[1],
+        predictor=label_predictor,
     )
     name = "episode-00000-frame-00001.png"
     gt = cv2.imread(str(tmp_path / "gt" / name))

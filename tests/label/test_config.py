@@ -39,6 +39,7 @@ def test_dict_round_trip():
         (dict(plan_distance=0.0), "plan_distance", "must be positive"),
         (dict(plan_distance=-5.0), "plan_distance", "must be positive"),
         (dict(signal_distance=0.0), "signal_distance", "must be positive"),
+        (dict(signal_distance=50.0), "signal_distance", "must be 30.0 .m., not 50.0: the raw frames' signal was"),
         (dict(min_length=-1.0), "min_length", "must be >= 0"),
     ],
 )
@@ -59,3 +60,9 @@ def test_from_dict_checks_types_and_keys():
         LabelConfig.from_dict({"bev_range": [1, 2]})
     with pytest.raises(ConfigError, match="must be an integer >= 1"):  # from_dict checks the values too
         LabelConfig.from_dict({"nd": 0})
+
+
+def test_signal_distance_is_the_simulators():
+    from php_cli.world.sim import SIGNAL_DISTANCE
+
+    assert LabelConfig().signal_distance == SIGNAL_DISTANCE  # the range scene.signal was decided at

@@ -10,15 +10,17 @@ import pyarrow.parquet as pq
 import pytest
 from raw_fixture import CAMERA_COLOURS, EPISODES, IMAGE_SIZE, write_raw
 
+from php_cli.dataset.config_io import ConfigError
 from php_cli.dataset.format import DatasetError, file_sha256, sidecar_path
 from php_cli.dataset.reader import Dataset
 from php_cli.dataset.scene_codec import scene_from_row
+from php_cli.export.frame_view import GAP
 from php_cli.label import dataset as label_ds
 from php_cli.label.config import LabelConfig
 from php_cli.label.dataset import label_dataset, raw_fingerprint, staging_path
 from php_cli.label.double_edge import LABEL_KEYS, label_scene
 from php_cli.label.reader import LabelledDataset
-from php_cli.label.view import COLOURS, bev_panel, draw_planned_lane, render_frame
+from php_cli.label.view import ATTRIBUTES, COLOURS, agent_boxes, bev_panel, draw_planned_lane, render_frame
 from php_cli.sensors.camera import CameraRig
 
 FRAMES = sum(n for _, _, n in EPISODES)
@@ -260,8 +262,13 @@ def test_bad_input_writes_nothing(raw, labelled, tmp_path):
         with pytest.raises(DatasetError, match=message):
             label_dataset(source, tmp_path / "out")
         assert not (tmp_path / "out").exists() and not staging_path(tmp_path / "out").exists()
-    with pytest.raises(ValueError, match="np must be"):
+    with pytest.raises(ConfigError, match="must be an even integer >= 4") as e:
         label_dataset(raw, tmp_path / "out", LabelConfig(np=7))
+    assert e.value.key == "np"
+    with pytest.raises(ConfigError, match="cannot be combined with overwrite") as e:
+        label_dataset(raw, tmp_path / "out", resume=True, overwrite=True)
+    assert e.value.key == "resume"
+    assert not (tmp_path / "out").exists() and not staging_path(tmp_path / "out").exists()
     with pytest.raises(DatasetError, match="inside the raw dataset"):
         label_dataset(raw, raw / "labels")
     assert not (raw / "labels").exists()
@@ -301,6 +308,19 @@ def test_planned_lane_on_the_front_camera(labelled):
 
 
 def test_render_frame(labelled):
+    """Frame 1's four camera images in rig order above frame 1's four BEV panels, a caption line below."""
     ds = LabelledDataset(labelled[0])
     image = render_frame(ds, 1, panel=160)
-    assert image.dtype == np.uint8 and image.ndim == 3 and image.shape[1] > 4 * 160
+    label, scene = ds.label(1), ds.scene(1)
+    panels = [bev_panel(label, ds.config, a, size=160, ego_size=tuple(scene.ego_size), agents=agent_boxes(scene))
+              for a in ATTRIBUTES]  # fmt: skip
+    w, h = panels[0].shape[1], panels[0].shape[0]
+    cam_h = round(IMAGE_SIZE[1] * w / IMAGE_SIZE[0])  # the 24x16 images scaled to the panel width
+    assert image.dtype == np.uint8 and image.shape == (cam_h + GAP + h + 22, 4 * w + 3 * GAP, 3)
+    for k, name in enumerate(["front", "left", "right", "back"]):
+        x0 = k * (w + GAP)
+        sky = image[cam_h // 4, x0 + w - 12].astype(int)  # above the horizon: no planned lane drawn there
+        np.testing.assert_allclose(sky, CAMERA_COLOURS[name], atol=25, err_msg=name)
+        np.testing.assert_array_equal(image[cam_h + GAP : cam_h + GAP + h, x0 : x0 + w], panels[k], err_msg=name)
+    foot = image[-22:]
+    assert (foot < 128).any(axis=-1).sum() > 100  # the caption's ink

@@ -13,7 +13,7 @@ from php_cli.sensors.camera import CameraRig, project
 from php_cli.sensors.render import RenderConfig, compose_views, render_views
 from php_cli.sensors.testing import crossroads_scene, straight_road_scene, vehicle
 from php_cli.sensors.weather import Weather, get_weather
-from php_cli.world.scene import SIGNAL_GREEN, SIGNAL_RED
+from php_cli.world.scene import SIGNAL_GREEN, SIGNAL_RED, AgentSet
 
 RIG = CameraRig.default()
 QUIET = Weather("Test", noise_sigma=0.0)  # clear noon without sensor noise: pixel-exact comparisons
@@ -225,10 +225,51 @@ def test_empty_scene_renders():
     assert all(v.shape == (224, 224, 3) for v in views.values())
 
 
+def ego_to_world(scene, points) -> np.ndarray:
+    """Ego-frame points (x forward, y left, z up) [m] as world points (N, 3)."""
+    x, y, h = scene.ego_pose
+    c, s = np.cos(h), np.sin(h)
+    return np.array([[x + c * a - s * b, y + s * a + c * b, z] for a, b, z in points])
+
+
 @pytest.mark.parametrize("weather", ["ClearNoon", "ClearNight"])
-def test_crossroads_renders_in_budget_shape(weather):
-    views = render(crossroads_scene(1), get_weather(weather))
-    assert all(v.std() > 5 for v in views.values())
+def test_crossroads_sky_road_grass_and_a_car_where_the_camera_model_puts_them(weather):
+    scene = crossroads_scene(1)  # the ego on the right lane of the south arm, 32 m before the centre
+    w = replace(get_weather(weather), noise_sigma=0.0)
+    views = render(scene, w)
+    empty = render(replace(scene, agents=AgentSet.empty()), w)
+    # The horizon: a 224 px wide, 90 degree camera has f = 112 px; tilted 0.1 rad down, the horizon
+    # lies f tan(0.1) = 11.2 px above the centre row 111.5: row 100.3. The back camera looks down
+    # the empty arm behind the ego: sky above that row; from row 108 (0.1 - atan(3.5 / 112) = 0.069 rad
+    # down, ground 1.6 / tan(0.069) = 23 m away, nearer than the 36 m where haze begins) clear ground.
+    back = views["back"].astype(int)
+    sky, ground = back[:98], back[108:140]
+    assert (sky.std(axis=1).max(axis=-1) < 4).all()  # the sky: one colour per row
+    brightness = sky.mean(axis=(1, 2))
+    assert (np.diff(brightness) >= -0.5).all() and brightness[-1] > brightness[0] + 5  # brighter towards the horizon
+    # Ground, not sky (white paint aside): each row's median far less blue than the sky at the horizon.
+    assert (np.median(ground[..., 2], axis=1) < sky[-1, :, 2].min() - 10).all()
+    # A point of the ego's lane 6 m ahead is asphalt; 14 m ahead and 6 m right (beyond the road edge at
+    # 1.75 m right) is grass.
+    cam = RIG["front"]
+    (road_uv, grass_uv), _ = project(ego_to_world(scene, [(6.0, 0.0, 0.0), (14.0, -6.0, 0.0)]), scene.ego_pose, cam)
+    np.testing.assert_allclose(road_uv, [111.5, 111.5 + 112 * np.tan(np.arctan(1.6 / 5.0) - 0.1)], atol=0.01)
+    road = views["front"][round(road_uv[1]), round(road_uv[0])].astype(int)
+    grass = views["front"][round(grass_uv[1]), round(grass_uv[0])].astype(int)
+    if weather == "ClearNoon":
+        assert road.max() - road.min() < 12 and 60 < road.mean() < 160, road  # grey
+        assert grass[1] > grass[0] + 8 and grass[1] > grass[2] + 20, grass  # green
+    else:
+        assert road.mean() > grass.mean() + 20, (road, grass)  # the headlights light the lane ahead
+    # The car waiting at the red light on the lane to the left (13.5 m ahead, 3.5 m left, 4.4 m long):
+    # the inside of its rear face (1.9 m wide, 0.2 to 1.0 m up) shows the car, not the road.
+    rear = ego_to_world(scene, [(11.3, 3.5 - 0.95, 0.2), (11.3, 3.5 + 0.95, 0.2), (11.3, 3.5, 1.0)])
+    uv, _ = project(rear, scene.ego_pose, cam)
+    (u1, v_bottom), (u0, _), (_, v_top) = uv
+    inside = (slice(int(v_top) + 2, int(v_bottom) - 1), slice(int(u0) + 2, int(u1) - 1))
+    assert 20 < (u1 - u0) < 25 and 6 < (v_bottom - v_top) < 10  # f x 1.9 m / 9.8 m deep: 22 px
+    diff = np.abs(views["front"][inside].astype(int) - empty["front"][inside]).max(axis=-1)
+    assert (diff > 12).mean() > (0.99 if weather == "ClearNoon" else 0.6)  # at night: its tail lights and edges
 
 
 def test_degenerate_lanes_are_skipped():

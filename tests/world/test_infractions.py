@@ -7,8 +7,9 @@ import pytest
 from highway_env.vehicle.objects import Obstacle
 
 from php_cli.world.driver import DriverParams, LanePath
-from php_cli.world.infractions import PENALTY, REPEAT_WINDOW, InfractionMonitor, Infractions
+from php_cli.world.infractions import PENALTY, InfractionMonitor, Infractions
 from php_cli.world.pedestrians import Pedestrian
+from php_cli.world.routes import RoutePlanner
 from php_cli.world.scene import SIGNAL_GREEN, SIGNAL_RED, SIGNAL_YELLOW
 from php_cli.world.traffic import Car
 from tests.world.conftest import empty_episode, place
@@ -35,8 +36,10 @@ def test_collision_kinds_and_repeat_window(small_grid):
     # Touching on every step keeps renewing the window: one collision however long it lasts.
     for k in range(1, 80):
         assert mon.check_collisions(ep.ego, [car], t=1.0 + 0.1 * k) == []
-    # Apart for longer than the window, then hit again: a second collision.
-    assert mon.check_collisions(ep.ego, [car], t=9.0 + REPEAT_WINDOW + 0.1) == ["vehicle"]
+    # The walker again 4.5 s after its last touch (t = 1): still the same collision (5 s window).
+    assert mon.check_collisions(ep.ego, [walker], t=5.5) == []
+    # The car again 5.05 s after its last touch (t = 8.9): a second collision.
+    assert mon.check_collisions(ep.ego, [car], t=8.9 + 5.05) == ["vehicle"]
     assert mon.inf.collisions["vehicle"] == 2
 
 
@@ -242,5 +245,77 @@ def test_collision_kind_of_each_body(small_grid):
     car = Car(ep.road, small_grid, LanePath([rec.id], 42.0), speed=0.0, params=DriverParams())
     walker = Pedestrian(ep.road, xy, xy + np.array([5.0, 0.0]), 1.0, None)
     assert [collision_kind(o) for o in (car, ep.ego, walker, Obstacle(ep.road, xy))] == [
-        "vehicle", "vehicle", "pedestrian", "static"
+        "vehicle",
+        "vehicle",
+        "pedestrian",
+        "static",
     ]
+
+
+def test_blocked_after_90_s_under_0_1_m_per_s(small_grid):
+    ep = empty_episode(small_grid)
+    rec, xy, h = straight_lane(small_grid)
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    place(ep.ego, xy, h, speed=0.09)
+    assert mon.check_blocked(ep.ego, t=10.0) is False
+    assert mon.check_blocked(ep.ego, t=99.9) is False  # 89.9 s still
+    assert mon.check_blocked(ep.ego, t=100.0) is True  # 90 s still: blocked
+    # Moving again at 0.1 m/s (not under it) restarts the clock.
+    mon.blocked = False
+    place(ep.ego, xy, h, speed=0.1)
+    assert mon.check_blocked(ep.ego, t=101.0) is False
+    place(ep.ego, xy, h, speed=0.0)
+    assert mon.check_blocked(ep.ego, t=102.0) is False
+    assert mon.check_blocked(ep.ego, t=191.9) is False
+    assert mon.check_blocked(ep.ego, t=192.0) is True
+
+
+@pytest.mark.parametrize(("lateral", "deviated"), [(29.0, False), (31.0, True), (-31.0, True)])
+def test_deviation_beyond_30_m_of_the_route(small_grid, lateral, deviated):
+    # A route along one straight lane, so that nothing else of it lies near the ego.
+    rec = next(r for r in small_grid.lanes if not r.junction and r.length > 80.0
+               and abs(np.linalg.norm(r.centre[-1] - r.centre[0]) - r.length) < 0.01)  # fmt: skip
+    route = RoutePlanner(small_grid).build([rec.id], 0.0, rec.length)
+    ep = empty_episode(small_grid, route=route)
+    mon = InfractionMonitor(small_grid, route, ep.ego)
+    for s in range(0, 21, 2):  # drive 20 m along it
+        place(ep.ego, rec.lane.position(float(s), 0.0), 0.0)
+        mon.update_progress(ep.ego)
+    assert not mon.deviated and mon.progress == pytest.approx(20.0, abs=0.01)
+    place(ep.ego, rec.lane.position(20.0, lateral), 0.0)
+    mon.update_progress(ep.ego)
+    assert mon.deviated is deviated
+    assert mon.progress == pytest.approx(20.0, abs=0.01)  # a step sideways makes no progress
+
+
+def test_route_completion_in_percent(small_grid):
+    ep = empty_episode(small_grid, seed=3)
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    assert mon.route_completion() == 0.0
+    mon.progress = ep.route.length / 4
+    assert mon.route_completion() == pytest.approx(25.0)
+    mon.progress = ep.route.length + 3.0
+    assert mon.route_completion() == 100.0  # never over 100
+
+
+def test_non_collidable_bodies_are_never_hit(small_grid):
+    """The stop-line walls of red lights lie across lanes; driving through one is no collision."""
+    from php_cli.world.lights import StopLine
+
+    ep = empty_episode(small_grid)
+    head = small_grid.signal_heads[0]
+    place(ep.ego, head.position, head.heading)
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    wall = StopLine(ep.road, head)
+    assert mon.check_collisions(ep.ego, [wall], t=0.0) == []
+    assert mon.inf.collisions == {"vehicle": 0, "pedestrian": 0, "static": 0} and mon.inf.events == []
+
+
+def test_collision_events_say_when_and_what(small_grid):
+    ep = empty_episode(small_grid)
+    rec, xy, h = straight_lane(small_grid)
+    place(ep.ego, xy, h)
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    post = Obstacle(ep.road, xy + np.array([-1.0, 0.5]))
+    assert mon.check_collisions(ep.ego, [post], t=12.345) == ["static"]
+    assert mon.inf.events == [{"t": 12.35, "kind": "collision_static"}]

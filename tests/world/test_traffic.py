@@ -1,9 +1,11 @@
-"""Traffic around the ego: spawning, removal, safe spawn speeds, crash clearing."""
+"""Traffic around the ego: spawning, removal, safe spawn speeds and places, crash clearing."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from php_cli.world import geometry as geo
+from php_cli.world.grid import grid_town
 from php_cli.world.sim import Episode, EpisodeConfig
 from php_cli.world.towns import get_town
 from php_cli.world.traffic import TrafficConfig, boxes_overlap
@@ -60,3 +62,34 @@ def test_crashed_cars_are_cleared():
     for _ in range(int(ep.traffic.cfg.clear_after / ep.cfg.dt) + 2):
         ep.step()
     assert a not in ep.traffic.cars and b not in ep.traffic.cars
+
+
+def test_no_car_spawns_inside_the_stopping_distance_of_a_vehicle_behind_it():
+    # A fast two-lane road: the ego at 25 m/s needs about (25^2 - v^2) / (2 * 2.5) m to brake down
+    # to a new car's speed v (the issue's `highway` collision 1.5 s after the start).
+    town = grid_town("fast_pair", nx=2, ny=1, block=600.0, lanes=2, signalised=False, crosswalks=False,
+                     speed_limit=30.0)
+    brake, margin = 2.5, 6.0  # [m/s^2], [m]: TrafficConfig's spawn_decel and spawn_margin
+    checked = 0
+    for seed in range(6):
+        ep = Episode(town, seed, EpisodeConfig(traffic=TrafficConfig(density=1.0 / 12.0), pedestrians=False))
+        ep.ego.speed = 25.0
+        old = list(ep.traffic.cars)
+        ep.traffic.cars = old[: len(old) // 2]  # room for new cars, some of them near the ego's route
+        kept = set(map(id, ep.traffic.cars))
+        ep.traffic.populate(ep.ego, ep.route.polyline, initial=False)
+        new = [c for c in ep.traffic.cars if id(c) not in kept]
+        followers = [(ep.ego, ep.route.polyline)] + [(c, c.path.polyline(town)[0]) for c in ep.traffic.cars]
+        for car in new:
+            for other, line in followers:
+                if other is car:
+                    continue
+                s_o, _ = geo.project(line, other.position[None])
+                s_c, lat = geo.project(line, car.position[None])
+                if abs(lat[0]) > 1.0 or s_c[0] <= s_o[0]:
+                    continue  # not ahead on that vehicle's way
+                gap = s_c[0] - s_o[0] - (other.LENGTH + car.LENGTH) / 2
+                need = max(0.0, other.speed**2 - car.speed**2) / (2 * brake) + margin
+                assert gap >= need - 0.5, (seed, gap, need)
+                checked += 1
+    assert checked >= 3, "some new cars were ahead of a vehicle on its way"

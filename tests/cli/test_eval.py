@@ -1,0 +1,184 @@
+"""php eval: a run's files and lines, resume after SIGKILL, slices merged, workers, and every bad input as exit 2."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from php_cli.cli.main import cli
+from tests.evaluate.suite_helpers import write_tiny_suite
+
+ROOT = Path(__file__).resolve().parents[2]
+# No traffic or walkers and a timeout of 0.001 s/m + 5 s: each route is about 50 cheap steps.
+FAST = ["--timeout-per-m", "0.001", "--no-pedestrians", "--set", "traffic.density=0"]
+RESULT_KEYS = ["out", "summary", "suite", "agent", "DS", "RC", "IS", "routes", "suite_routes", "complete", "fps",
+               "wall_s"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def suite(tmp_path_factory) -> Path:
+    return write_tiny_suite(tmp_path_factory.mktemp("suite") / "tiny.json")
+
+
+def run(*args, input=None):
+    return CliRunner().invoke(cli, ["eval", *map(str, args)], input=input)
+
+
+def autopilot(suite, out, *extra):
+    return run("--agent", "autopilot", "--suite", suite, "-o", out, *FAST, *extra)
+
+
+def result_of(result) -> dict:
+    assert result.exit_code == 0, result.output
+    lines = result.stdout.splitlines()
+    assert len(lines) == 1
+    doc = json.loads(lines[0])
+    assert list(doc) == RESULT_KEYS
+    return doc
+
+
+def scores(out: Path) -> dict:
+    """summary.json without what depends on the clock or the folder."""
+    s = json.loads((out / "summary.json").read_text())
+    s.pop("wall_s")
+    s.pop("latency")
+    return s
+
+
+@pytest.fixture(scope="module")
+def whole(suite, tmp_path_factory) -> Path:
+    """The whole tiny suite driven by two worker processes; the other runs here use one, so every
+    comparison with this run also checks that workers drive the same routes."""
+    out = tmp_path_factory.mktemp("whole") / "run"
+    result_of(autopilot(suite, out, "--workers", "2"))
+    return out
+
+
+def test_a_run_writes_records_summary_picture_table_and_a_line(whole, suite):
+    assert sorted(p.name for p in (whole / "routes").iterdir()) == ["000.json", "001.json"]
+    assert (whole / "summary.png").stat().st_size > 0
+    s = json.loads((whole / "summary.json").read_text())
+    per_route = [json.loads((whole / "routes" / f"00{i}.json").read_text())["scores"]["DS"] for i in (0, 1)]
+    assert s["DS"] == pytest.approx(sum(per_route) / 2)
+    assert s["routes"] == 2 and s["complete"] and s["suite"]["name"] == "tiny"
+    assert s["agent"]["kind"] == "autopilot" and s["config"]["timeout_per_m"] == 0.001
+    assert set(s["towns"]) == {"city"} and s["ends"] == {"timeout": 2}
+
+
+def test_table_on_stderr(suite, tmp_path):
+    result = autopilot(suite, tmp_path / "run", "--routes", "0:1")
+    doc = result_of(result)
+    assert doc["routes"] == 1 and doc["suite_routes"] == 2 and not doc["complete"]
+    assert "city" in result.stderr and "partial: 1 of 2 routes" in result.stderr
+
+
+def test_resume_after_sigkill_mid_route_ends_with_the_same_summary(whole, suite, tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "php_cli", "eval", "--agent", "autopilot", "--suite", str(suite), "-o", str(out),
+           *FAST]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    first = out / "routes" / "000.json"
+    while not first.exists() and proc.poll() is None:
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)  # route 001 is under way
+    proc.wait()
+    assert not (out / "routes" / "001.json").exists() and not (out / "summary.json").exists()
+    result_of(autopilot(suite, out, "--resume"))
+    assert scores(out) == scores(whole)
+
+
+def test_two_slices_merged_equal_the_whole_suite(whole, suite, tmp_path):
+    result_of(autopilot(suite, tmp_path / "a", "--routes", "0:1"))
+    result_of(autopilot(suite, tmp_path / "b", "--routes", "1:"))
+    doc = result_of(run("--merge", tmp_path / "a", tmp_path / "b", "-o", tmp_path / "m"))
+    assert doc["complete"] and doc["routes"] == 2
+    assert scores(tmp_path / "m") == scores(whole)
+
+
+def test_resume_skips_finished_routes(whole, suite, tmp_path):
+    out = tmp_path / "again"
+    result_of(autopilot(suite, out, "--routes", "0:1"))
+    before = (out / "routes" / "000.json").read_text()
+    result_of(autopilot(suite, out, "--resume"))
+    assert (out / "routes" / "000.json").read_text() == before  # not driven again
+    assert scores(out) == scores(whole)
+
+
+def bad_suite(tmp_path, edit, name: str) -> Path:
+    data = json.loads(write_tiny_suite(tmp_path / "ok.json").read_text())
+    edit(data)
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def one_line_error(result, *parts: str) -> None:
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith("Error: ") and result.stderr.count("\n") == 1, result.stderr
+    for part in parts:
+        assert part in result.stderr
+
+
+def test_bad_input_is_one_line_and_writes_nothing(suite, tmp_path):
+    out = tmp_path / "out"
+    cases = [
+        (["--agent", "autopilot", "--suite", "medium"], "medium: no such suite file"),
+        (["--agent", "autopilot", "--suite", bad_suite(tmp_path, lambda d: d["routes"][0].pop("seed"), "a")], "'seed'"),
+        (["--agent", "autopilot", "--suite", bad_suite(tmp_path, lambda d: d["routes"][1]["lanes"].append(10**6), "b")],
+         "lane 1000000 does not exist"),
+        (["--agent", "autopilot", "--suite", bad_suite(tmp_path, lambda d: d["routes"][0].update(town="nowhere"), "c")],
+         "unknown town 'nowhere'"),
+        (["--agent", "php", "--suite", suite], "--agent php: needs --checkpoint"),
+        (["--agent", "php", "--checkpoint", tmp_path / "none.pt", "--suite", suite], "none.pt"),
+        (["--agent", "flying", "--suite", suite], "--agent: unknown agent 'flying'"),
+        (["--suite", suite], "--agent: missing"),
+        (["--agent", "autopilot", "--suite", suite, "--routes", "5:9"], "--routes '5:9'"),
+        (["--agent", "autopilot", "--suite", suite, "--agent-hz", "0"], "--agent-hz"),
+        (["--agent", "autopilot", "--checkpoint", suite, "--suite", suite], "only the php agent"),
+    ]  # fmt: skip
+    for args, message in cases:
+        one_line_error(run(*args, "-o", out), message)
+        assert not out.exists(), args
+    one_line_error(run("--agent", "autopilot", "--suite", suite), "-o/--output: missing")
+
+
+def test_a_corrupt_checkpoint_is_refused(suite, tmp_path):
+    ckpt = tmp_path / "model.pt"
+    ckpt.write_bytes(b"not a checkpoint at all")
+    one_line_error(run("--agent", "php", "--checkpoint", ckpt, "--suite", suite, "-o", tmp_path / "out"),
+                   str(ckpt))  # fmt: skip
+    assert not (tmp_path / "out").exists()
+    line = json.dumps({"run": "r", "best": str(tmp_path / "gone.pt")}) + "\n"  # php train's line, stale
+    one_line_error(run("--agent", "php", "--checkpoint", "-", "--suite", suite, "-o", tmp_path / "out", input=line),
+                   "gone.pt")  # fmt: skip
+
+
+def test_a_folder_holding_another_run_is_left_alone(whole, suite, tmp_path):
+    out = tmp_path / "busy"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    one_line_error(autopilot(suite, out), "not empty", "--resume", "--overwrite")
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
+    # --resume of a run with another config
+    one_line_error(run("--agent", "autopilot", "--suite", suite, "-o", whole, "--resume"), "another suite")
+    assert scores(whole)["routes"] == 2
+
+
+def test_merge_refuses_runs_of_different_suites(whole, tmp_path):
+    other = write_tiny_suite(tmp_path / "one.json", n=1)
+    result_of(run("--agent", "autopilot", "--suite", other, "-o", tmp_path / "x", *FAST))
+    one_line_error(run("--merge", whole, tmp_path / "x", "-o", tmp_path / "m"), "cannot merge")
+    assert not (tmp_path / "m").exists()
+    one_line_error(run("--merge", whole), "-o/--output")
+
+
+def test_open_loop_needs_a_checkpoint(tmp_path):
+    one_line_error(run("--open-loop", tmp_path), "--open-loop: needs --checkpoint")

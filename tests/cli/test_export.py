@@ -1,0 +1,138 @@
+"""php export: documents on stdout or in a folder, a real checkpoint, stdin, and bad input as one Error line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from php_cli.cli.main import cli
+from php_cli.export import read_double_edges
+from php_cli.label.config import LabelConfig
+from php_cli.model.checkpoint import save_checkpoint
+from php_cli.sensors.camera import CameraRig
+from tests.export.helpers import build_datasets
+
+ROOT = Path(__file__).parents[2]
+
+
+def run(*args, input=None):
+    return CliRunner().invoke(cli, ["export", *map(str, args)], input=input)
+
+
+def one_error(result, message: str) -> None:
+    assert result.exit_code == 2, result.output
+    assert result.stdout == "" and result.stderr == f"Error: {message}\n"
+
+
+@pytest.fixture(scope="module")
+def datasets(tmp_path_factory) -> tuple[Path, Path]:
+    return build_datasets(tmp_path_factory.mktemp("export"))
+
+
+@pytest.fixture(scope="module")
+def raw(datasets) -> Path:
+    return datasets[0]
+
+
+@pytest.fixture(scope="module")
+def labelled(datasets) -> Path:
+    return datasets[1]
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory) -> Path:
+    """A real checkpoint of an untrained tiny network for the default label config."""
+    from php_cli.model.inference import Predictor
+
+    net = Predictor.untrained("tiny", LabelConfig())
+    state = {
+        "model": net.model.state_dict(),
+        "model_config": net.config.to_dict(),
+        "label_config": net.label_config.to_dict(),
+        "camera_rig": CameraRig.default().to_dict(),
+    }
+    return save_checkpoint(state, tmp_path_factory.mktemp("ckpt") / "best.pt")
+
+
+def test_ground_truth_to_stdout_is_json_lines_only(labelled):
+    result = run(labelled, "--ground-truth", "-o", "-", "--episodes", "1")
+    assert result.exit_code == 0, result.output
+    lines = result.stdout.splitlines()
+    assert len(lines) == 4 and [json.loads(s)["frame"]["frame_index"] for s in lines] == [0, 1, 2, 3]
+
+
+def test_predictions_with_a_real_checkpoint_from_stdin(labelled, checkpoint, tmp_path):
+    out = tmp_path / "out"
+    line = json.dumps({"run": str(checkpoint.parent), "best": str(checkpoint), "last": "x"})
+    result = run(labelled, "--checkpoint", "-", "-o", out, "--frames", "0", "--min-score", "0", input=line + "\n")
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    assert (summary["out"], summary["frames"], summary["format"], summary["source"]) == (
+        str(out),
+        2,
+        "json",
+        "prediction",
+    )
+    frames = read_double_edges(out)
+    # --min-score 0 keeps every query: all N_d = 30 double-edges, each with a trajectory
+    assert [f.key for f in frames] == [(0, 0), (1, 0)]
+    assert all(f.label.num_valid == 30 and f.trajectory is not None and f.ground_truth is not None for f in frames)
+    assert frames[0].frame["checkpoint"] == str(checkpoint)
+
+
+def test_shell_pipe_into_head_prints_one_line(labelled):
+    # The export writes more than a pipe holds; head closes it after one line: no traceback, exit 0.
+    cmd = f"{sys.executable} -m php_cli export {labelled} --ground-truth -o - | head -1; exit ${{PIPESTATUS[0]}}"
+    done = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == ""
+    lines = done.stdout.splitlines()
+    assert len(lines) == 1 and json.loads(lines[0])["frame"] == {
+        **json.loads(lines[0])["frame"],
+        "episode_index": 0,
+        "frame_index": 0,
+        "source": "ground_truth",
+    }
+
+
+def test_bad_input_is_one_error_line_and_writes_nothing(raw, labelled, checkpoint, tmp_path):
+    out = tmp_path / "out"
+    cases = [
+        ([raw, "--ground-truth", "-o", out], f"{raw}: is a raw dataset; the ground truth needs a labelled one (php label)"),
+        ([labelled, "--ground-truth", "--episodes", "7", "-o", out], f"{labelled}: no episode 7 (episodes: 0..1)"),
+        ([labelled, "--ground-truth", "--frames", "0,9", "-o", out], f"{labelled}: episode 0 has 3 frames (0..2), not frame 9"),
+        ([labelled, "--checkpoint", tmp_path / "no.pt", "-o", out], f"{tmp_path / 'no.pt'}: no such checkpoint file"),
+        ([labelled, "--ground-truth", "--episodes", "x", "-o", out], "--episodes: 'x' is not a list of indexes >= 0 like 0,2,5..7"),
+        ([labelled, "-o", out], "give --checkpoint CKPT to export predictions, or --ground-truth for the labels (not both)"),
+        ([labelled, "--ground-truth", "--format", "json", "-o", "-"], "-o -: stdout takes --format jsonl; name an output folder for --format json"),
+        ([labelled, "--ground-truth", "--png", "-o", "-"], "-o -: --png needs an output folder"),
+        ([labelled, "--ground-truth", "--format", "xml", "-o", out], "--format: must be one of json, jsonl, not 'xml'"),
+        ([labelled, "--ground-truth", "--min-score", "2", "-o", out], "--min-score: must be in [0, 1], not 2.0"),
+        ([labelled, "--ground-truth", "--device", "tpu", "-o", out], "--device: must be cpu, cuda, cuda:N or auto, not 'tpu'"),
+    ]  # fmt: skip
+    for args, message in cases:
+        one_error(run(*args), message)
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes(checkpoint.read_bytes()[:100])
+    result = run(labelled, "--checkpoint", corrupt, "-o", out)
+    assert result.exit_code == 2 and result.stderr.startswith(f"Error: {corrupt}: not a readable checkpoint")
+    # a checkpoint for N_d = 10 against a dataset labelled with N_d = 30
+    from php_cli.model.inference import Predictor
+
+    small = Predictor.untrained("tiny", LabelConfig(nd=10))
+    state = {"model": small.model.state_dict(), "model_config": small.config.to_dict(),
+             "label_config": small.label_config.to_dict()}  # fmt: skip
+    other = save_checkpoint(state, tmp_path / "nd10.pt")
+    result = run(labelled, "--checkpoint", other, "-o", out)
+    assert result.exit_code == 2 and result.stderr.startswith(f"Error: {other}: does not fit {labelled}: N_d x N_p")
+    assert result.stderr.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["corrupt.pt", "nd10.pt"]
+    out.mkdir()
+    (out / "x").write_text("")
+    one_error(run(labelled, "--ground-truth", "-o", out), f"{out}: is not empty; add --overwrite to replace it")
+    assert [p.name for p in out.iterdir()] == ["x"]

@@ -1,0 +1,105 @@
+"""php train: the summary line, stdin, and every bad input as a one-line Error, exit 2, nothing written."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from php_cli.cli.main import cli
+from tests.label.raw_fixture import write_raw
+
+TINY = ["--preset", "tiny", "--steps", "1", "--batch-size", "2", "--device", "cpu"]
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("train-data")
+    raw = write_raw(root / "raw")
+    runner = CliRunner()
+    for name, extra in (("lab", []), ("lab10", ["--nd", "10", "--np", "10"])):
+        r = runner.invoke(cli, ["label", str(raw), "-o", str(root / name), *extra])
+        assert r.exit_code == 0, r.output
+    return root
+
+
+def run(*args, input=None):
+    return CliRunner().invoke(cli, ["train", *map(str, args)], input=input)
+
+
+def one_line_error(result, *words):
+    assert result.exit_code == 2, result.output
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("Error: "), result.stderr
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    assert result.stdout == ""
+
+
+def test_trains_one_step_from_stdin_and_prints_one_json_line(data, tmp_path):
+    out = tmp_path / "run"
+    label_line = json.dumps({"out": str(data / "lab10"), "frames": 3})
+    r = run("-", "-o", out, *TINY, input=label_line + "\n")
+    assert r.exit_code == 0, r.output
+    lines = r.stdout.splitlines()
+    assert len(lines) == 1
+    doc = json.loads(lines[0])
+    assert doc["run"] == str(out) and doc["best"] == str(out / "best.pt") and doc["steps"] == 1
+    assert {"last.pt", "best.pt", "metrics.jsonl", "config.json", "curves.png"} <= {p.name for p in out.iterdir()}
+    config = json.loads((out / "config.json").read_text())
+    assert config["model_config"]["nd"] == 10 and config["model_config"]["np"] == 10  # sized from the labels
+    assert config["label_config"]["nd"] == 10
+
+
+def test_a_raw_dataset_is_refused(data, tmp_path):
+    out = tmp_path / "run"
+    one_line_error(run(data / "raw", "-o", out, *TINY), str(data / "raw"), "labelled")
+    assert not out.exists()
+
+
+def test_datasets_with_other_double_edge_sizes_are_refused(data, tmp_path):
+    out = tmp_path / "run"
+    one_line_error(run(data / "lab", data / "lab10", "-o", out, *TINY), "N_d=10", "N_p=10")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--preset", "huge"], ["--preset", "huge"]),
+        (["--set", "model.no_such_field=3"], ["no_such_field"]),
+        (["--set", "no_such_key=3"], ["no_such_key"]),
+        (["--lr", "abc"], ["--lr"]),
+        (["--set", "model.embed_dim=30"], ["embed_dim"]),
+    ],
+)
+def test_bad_options_are_one_line_errors(data, tmp_path, args, words):
+    out = tmp_path / "run"
+    one_line_error(run(data / "lab10", "-o", out, "--steps", "1", *args), *words)
+    assert not out.exists()
+
+
+def test_resume_refuses_a_corrupt_or_truncated_checkpoint_and_changes_nothing(data, tmp_path):
+    out = tmp_path / "run"
+    assert run(data / "lab10", "-o", out, *TINY).exit_code == 0
+    good = (out / "last.pt").read_bytes()
+    for damaged in (b"not a checkpoint", good[: len(good) // 2]):
+        (out / "last.pt").write_bytes(damaged)
+        before = {p.name: p.read_bytes() for p in out.iterdir()}
+        one_line_error(run(data / "lab10", "-o", out, *TINY, "--resume"), "last.pt")
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_resume_refuses_a_checkpoint_of_other_double_edge_sizes(data, tmp_path):
+    out = tmp_path / "run"
+    assert run(data / "lab10", "-o", out, *TINY).exit_code == 0
+    one_line_error(run(data / "lab", "-o", out, *TINY, "--resume"), "10x10", "30x20")
+
+
+def test_a_non_empty_run_folder_needs_overwrite(data, tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    one_line_error(run(data / "lab10", "-o", out, *TINY), "--overwrite")
+    assert (out / "notes.txt").read_text() == "keep me"

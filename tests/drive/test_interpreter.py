@@ -1,0 +1,158 @@
+"""The interpreter on hand-built double-edges: Path (Eq. 9), DLF (Eq. 10), lights, speed.
+
+Expected values are worked out by hand from the lane geometry: a straight lane from
+x = -20 to 40 m has its 10 cross-sections every 60/9 = 6.67 m (x = 0, 6.67, 13.33, 20, ...
+ahead of the ego); the stopping horizon at 10 m/s is 10^2 / (2 * 3) + 5 = 21.67 m ahead of
+the front bumper (2.4 m ahead of the ego's centre).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from php_cli.drive.interpreter import InterpreterConfig, interpret
+from php_cli.world.scene import SIGNAL_GREEN, SIGNAL_RED, SIGNAL_YELLOW
+from tests.drive.helpers import NH, arc, make_label, sections_x, straight
+
+AHEAD = (sections_x() >= 0).astype(np.uint8)  # the sections from the ego on are planned, as the labeller marks them
+
+
+def test_straight_lane_gives_a_straight_path_on_the_lane_centre():
+    traj = interpret(make_label([{"centre": straight(0.8), "plan": AHEAD}]), 5.0)
+    assert not traj.stop and traj.reason == ""
+    np.testing.assert_allclose(traj.path[:, 1], 0.8, atol=1e-6)
+    np.testing.assert_allclose(np.diff(traj.path[:, 0]), 1.0, atol=1e-6)  # ordered ahead, every 1 m
+    np.testing.assert_allclose(traj.path[0], [0.0, 0.8], atol=1e-6)  # from the ego's foot on the path
+    assert traj.path[-1, 0] == pytest.approx(40.0)  # to the last planned section
+    assert traj.speed == pytest.approx(10.0 * 0.9)  # the limit times speed_factor, no curve
+
+
+def test_only_planned_sections_of_valid_lanes_make_the_path():
+    label = make_label(
+        [{"centre": straight(0.0), "plan": AHEAD}, {"centre": straight(3.5), "plan": 0}, {"centre": straight(-3.5)}]
+    )
+    label.valid[2] = False  # a padded slot's leftovers never count
+    np.testing.assert_allclose(interpret(label, 5.0).path[:, 1], 0.0, atol=1e-6)
+
+
+def test_a_turning_path_is_ordered_along_the_turn():
+    # A 180-degree left turn of radius 12 m: x rises then falls, so sorting by x would interleave the two halves.
+    radius = 12.0
+    traj = interpret(make_label([{"centre": arc(radius, 180.0)}]), 3.0)
+    angle = np.unwrap(np.arctan2(traj.path[:, 0], radius - traj.path[:, 1]))  # around the centre (0, 12)
+    assert np.all(np.diff(angle) > 0)
+    assert angle[-1] == pytest.approx(math.pi, abs=0.05)
+    np.testing.assert_allclose(np.hypot(traj.path[:, 0], traj.path[:, 1] - radius), radius, atol=0.4)
+    steps = np.linalg.norm(np.diff(traj.path, axis=0), axis=1)
+    np.testing.assert_allclose(steps[:-1], 1.0, atol=0.01)  # chords of 1 m arcs; the last one is what remains
+    assert 0 < steps[-1] <= 1.0 + 1e-9
+    # speed for 2.5 m/s^2 of lateral acceleration on a 12 m radius: sqrt(2.5 * 12) = 5.48 m/s
+    assert traj.speed == pytest.approx(math.sqrt(2.5 * radius), rel=0.15)
+
+
+def test_a_lane_change_path_runs_from_the_old_lane_to_the_new():
+    x = sections_x()
+    old = ((x >= 0) & (x <= 14)).astype(np.uint8)
+    new = (x >= 19).astype(np.uint8)
+    traj = interpret(make_label([{"centre": straight(0.0), "plan": old}, {"centre": straight(3.5), "plan": new}]), 5.0)
+    assert np.all(np.diff(traj.path[:, 0]) > 0)
+    assert traj.path[0, 1] == pytest.approx(0.0, abs=0.05)
+    assert traj.path[-1, 1] == pytest.approx(3.5, abs=0.05)
+
+
+@pytest.mark.parametrize(
+    ("occupied", "speed", "stops"),
+    [
+        (6, 10.0, True),  # section at x = 20: rear estimate 13.33 (the free one before), 10.9 m ahead of the front
+        (9, 10.0, False),  # x = 40: rear estimate 33.3, 30.9 m ahead, beyond the 21.67 m horizon
+        (9, 20.0, True),  # at 20 m/s the horizon is 400 / 6 + 5 = 71.7 m
+    ],
+)
+def test_an_occupied_planned_section_stops_inside_the_horizon_only(occupied, speed, stops):
+    occ = np.ones(NH, np.uint8)
+    occ[occupied] = 0
+    traj = interpret(make_label([{"centre": straight(0.0), "plan": AHEAD, "occ": occ}]), speed)
+    assert traj.stop is stops
+    assert traj.reason == ("occupied" if stops else "")
+
+
+def test_the_stop_point_is_before_the_last_free_section():
+    occ = np.ones(NH, np.uint8)
+    occ[6] = 0  # x = 20; free at 13.33: the centre stops 13.33 - 2.4 (front) - 1.5 (standoff) = 9.43 m ahead
+    traj = interpret(make_label([{"centre": straight(0.0), "plan": AHEAD, "occ": occ}]), 10.0)
+    assert traj.stop_distance == pytest.approx(40.0 / 3 - 2.4 - 1.5, abs=1e-6)
+
+
+def test_dlf_ignores_occupancy_on_opposite_direction_lanes():
+    occ = np.ones(NH, np.uint8)
+    occ[5] = 0  # x = 13.3, well inside the horizon
+    label = make_label([{"centre": straight(0.0), "plan": AHEAD, "occ": occ, "dir": 0}])
+    assert not interpret(label, 10.0, dlf=True).stop
+    assert interpret(label, 10.0, dlf=False).reason == "occupied"  # the plain Eq. 10 has no direction filter
+
+
+def test_without_dlf_any_occupied_planned_section_stops_however_far():
+    occ = np.ones(NH, np.uint8)
+    occ[9] = 0
+    label = make_label([{"centre": straight(0.0), "plan": AHEAD, "occ": occ}])
+    assert not interpret(label, 10.0, dlf=True).stop
+    assert interpret(label, 10.0, dlf=False).stop
+
+
+def test_occupied_sections_that_are_not_planned_never_stop():
+    occ = np.zeros(NH, np.uint8)
+    label = make_label([{"centre": straight(0.0), "plan": AHEAD}, {"centre": straight(3.5), "plan": 0, "occ": occ}])
+    assert not interpret(label, 10.0, dlf=False).stop
+
+
+def test_one_planned_point_or_none_stops():
+    one = np.zeros(NH, np.uint8)
+    one[5] = 1
+    for plan in (one, np.zeros(NH, np.uint8)):
+        traj = interpret(make_label([{"centre": straight(0.0), "plan": plan}]), 5.0)
+        assert traj.stop and traj.reason == "short_path"
+        assert len(traj.path) >= 2  # something to hold the wheel straight on while braking
+
+
+def _junction(signal: int) -> object:
+    # Approach lane x in [-20, 20] (sections every 4.44 m, the last at 20), junction lane x in [20, 40].
+    approach = (np.linspace(-20, 20, NH) >= 0).astype(np.uint8)
+    return make_label(
+        [
+            {"centre": straight(0.0, -20.0, 20.0), "plan": approach},
+            {"centre": straight(0.0, 20.0, 40.0), "int": 1},
+        ],
+        signal=signal,
+    )
+
+
+def test_a_red_light_stops_at_the_line():
+    traj = interpret(_junction(SIGNAL_RED), 10.0)
+    assert traj.stop and traj.reason == "red_light"
+    assert traj.stop_distance == pytest.approx(20.0 - 2.4 - 0.5)  # the line at x = 20, front 0.5 m before it
+
+
+def test_a_green_light_does_not_stop():
+    assert not interpret(_junction(SIGNAL_GREEN), 10.0).stop
+
+
+def test_a_yellow_stops_only_when_the_car_can_stop_before_the_line():
+    # Room 17.1 m: from 10 m/s that needs 100 / 34.2 = 2.9 m/s^2 (<= 4: stop); from 15 m/s 6.6 m/s^2 (go on).
+    assert interpret(_junction(SIGNAL_YELLOW), 10.0).reason == "yellow_light"
+    assert not interpret(_junction(SIGNAL_YELLOW), 15.0).stop
+
+
+def test_a_red_light_behind_the_front_bumper_does_not_stop():
+    label = _junction(SIGNAL_RED)
+    label.points[..., 0] -= 19.0  # the line now 1 m ahead of the ego's centre, behind its front
+    assert not interpret(label, 5.0).stop
+
+
+def test_the_stopping_horizon_has_its_units():
+    from php_cli.drive.interpreter import stopping_horizon
+
+    cfg = InterpreterConfig(a_comfort=2.0, horizon_margin=3.0)
+    assert stopping_horizon(8.0, cfg) == pytest.approx(64 / 4 + 3)
