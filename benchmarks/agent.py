@@ -71,6 +71,7 @@ def main() -> None:
     for label, build in agents:
         print(f"{label}: {args.steps} steps of {args.town} seed {args.seed} ...", file=sys.stderr)
         results[label] = run(build(), args.town, args.seed, args.steps, args.warmup)
+        print(f"{label}: {json.dumps(results[label])}", file=sys.stderr, flush=True)
     header = f"{'agent':<18}" + "".join(
         f"{k:>9}" for k in ("render", "model", "label", "interp", "mpc", "agent", "FPS")
     )

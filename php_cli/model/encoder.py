@@ -32,7 +32,9 @@ def sine_encoding_2d(height: int, width: int, dim: int) -> torch.Tensor:
 class ImageEncoder(nn.Module):
     """(B, n_cam, C, H, W) features -> (B, n_cam*H*W, E) memory tokens."""
 
-    def __init__(self, channels: int, dim: int, layers: int, heads: int, ffn: int, dropout: float, cameras: int) -> None:
+    def __init__(
+        self, channels: int, dim: int, layers: int, heads: int, ffn: int, dropout: float, cameras: int
+    ) -> None:
         super().__init__()
         self.proj = nn.Conv2d(channels, dim, 1)
         self.camera = nn.Parameter(torch.zeros(cameras, dim))

@@ -53,6 +53,8 @@ class HEF(nn.Module):
         """(B, nd, nd): row i is lane i's weights over the lanes; N_p times a block of Softmax(f_int2dir)."""
         return (f_int @ f_dir.transpose(1, 2) / math.sqrt(f_int.shape[-1])).softmax(-1)
 
-    def forward(self, f_int: torch.Tensor, f_dir: torch.Tensor, f_occ: torch.Tensor, f_de: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self, f_int: torch.Tensor, f_dir: torch.Tensor, f_occ: torch.Tensor, f_de: torch.Tensor
+    ) -> torch.Tensor:
         fusion = self.lane_attention(f_int, f_dir) @ f_occ.mean(2)  # (B, nd, E), the same for a lane's points
         return self.gamma * fusion[:, :, None, :] + f_de

@@ -135,7 +135,9 @@ class Predictor:
         batch = {name: np.asarray(im)[None] for name, im in images.items()}
         return self.predict_batch(batch, np.asarray(target_point, np.float32)[None], np.array([ego_speed]))[0]
 
-    def check_compatible(self, label_config: LabelConfig, camera_names: list[str] | tuple[str, ...], where: str) -> None:
+    def check_compatible(
+        self, label_config: LabelConfig, camera_names: list[str] | tuple[str, ...], where: str
+    ) -> None:
         """Raise CheckpointError when a dataset's N_d / N_p / BEV range or cameras differ from the network's."""
         cfg = self.config
         problems = []

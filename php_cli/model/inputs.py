@@ -22,9 +22,7 @@ def resize_image(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
 
 
-def prepare_views(
-    images: Mapping[str, np.ndarray], cameras: Sequence[str], size: tuple[int, int]
-) -> np.ndarray:
+def prepare_views(images: Mapping[str, np.ndarray], cameras: Sequence[str], size: tuple[int, int]) -> np.ndarray:
     """Camera name -> (B, H, W, 3) uint8 RGB  ==>  (B, n_cam, 3, h, w) uint8, cameras in ``cameras`` order."""
     missing = [c for c in cameras if c not in images]
     if missing:

@@ -75,7 +75,13 @@ def hungarian_match(
             result.append((np.zeros(0, np.int64), np.zeros(0, np.int64)))
             continue
         cost = match_cost(
-            outputs["exist"][b].float(), outputs["int"][b].float(), pred_pts[b], gt["int"][b][g], gt_pts[b][g], alpha, beta
+            outputs["exist"][b].float(),
+            outputs["int"][b].float(),
+            pred_pts[b],
+            gt["int"][b][g],
+            gt_pts[b][g],
+            alpha,
+            beta,
         )
         q_idx, g_idx = linear_sum_assignment(cost.cpu().numpy())
         result.append((q_idx.astype(np.int64), g[g_idx].cpu().numpy().astype(np.int64)))

@@ -54,7 +54,16 @@ class PHPNet(nn.Module):
         self.hef = HEF() if cfg.hef else None
         x0, y0, x1, y1 = cfg.bev_range
         self.tgp = (
-            TGP(e, cfg.heads, cfg.ffn_dim, cfg.dropout, cfg.target_tokens, cfg.rff_features, cfg.rff_scale, (x1 - x0, y1 - y0))
+            TGP(
+                e,
+                cfg.heads,
+                cfg.ffn_dim,
+                cfg.dropout,
+                cfg.target_tokens,
+                cfg.rff_features,
+                cfg.rff_scale,
+                (x1 - x0, y1 - y0),
+            )
             if cfg.tgp
             else None
         )

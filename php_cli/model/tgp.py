@@ -40,8 +40,17 @@ class TargetEncoder(nn.Module):
 class TGP(nn.Module):
     """(f_plan (B, nd, np, E), target (B, 2) [m]) -> F_plan (B, nd, np, E)."""
 
-    def __init__(self, dim: int, heads: int, ffn: int, dropout: float, tokens: int, features: int, scale: float,
-                 extent: tuple[float, float]) -> None:
+    def __init__(
+        self,
+        dim: int,
+        heads: int,
+        ffn: int,
+        dropout: float,
+        tokens: int,
+        features: int,
+        scale: float,
+        extent: tuple[float, float],
+    ) -> None:
         super().__init__()
         self.encoder = TargetEncoder(dim, tokens, features, scale, extent)
         self.tsa = _Attention(dim, heads, dropout)

@@ -107,7 +107,9 @@ def load_frames(
     for ds in datasets:
         missing = [c for c in cameras if c not in ds.camera_names]
         if missing:
-            raise DatasetError(ds.raw.root, f"has no camera(s) {', '.join(missing)} (it has {', '.join(ds.camera_names)})")
+            raise DatasetError(
+                ds.raw.root, f"has no camera(s) {', '.join(missing)} (it has {', '.join(ds.camera_names)})"
+            )
         n = min(len(ds), total - at)
         for start in range(0, n, chunk):
             idx = np.arange(start, min(start + chunk, n))

@@ -299,7 +299,9 @@ def train(
 
     net = model
     if world > 1:
-        net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+        net = torch.nn.parallel.DistributedDataParallel(
+            model, device_ids=[device.index] if device.type == "cuda" else None
+        )
     weights = sample_weights(cache, cfg.balance, cfg.junction_boost) if cfg.balance or cfg.junction_boost else None
     amp = cfg.amp and device.type == "cuda"
 

@@ -67,9 +67,7 @@ class TownBuilder:
         self._road_count: dict[tuple[str, str], int] = {}
 
     # -- lanes -------------------------------------------------------------------
-    def _add_lane(
-        self, key: tuple[str, str], lane: AbstractLane, junction: bool, priority: int = 0
-    ) -> int:
+    def _add_lane(self, key: tuple[str, str], lane: AbstractLane, junction: bool, priority: int = 0) -> int:
         k = self._road_count.get(key, 0)
         self._road_count[key] = k + 1
         rec = make_record(len(self.records), (key[0], key[1], k), lane, junction, tuple(lane.line_types), priority)
@@ -78,7 +76,9 @@ class TownBuilder:
 
     def _make_lane(self, points: np.ndarray, width: float, line_types, speed: float, priority: int) -> AbstractLane:
         if len(points) == 2:
-            return StraightLane(points[0], points[1], width=width, line_types=line_types, speed_limit=speed, priority=priority)
+            return StraightLane(
+                points[0], points[1], width=width, line_types=line_types, speed_limit=speed, priority=priority
+            )
         return PolylineLane(points, width=width, line_types=line_types, speed_limit=speed, priority=priority)
 
     def road(
@@ -102,9 +102,11 @@ class TownBuilder:
         ref = np.asarray(ref, dtype=float)
         if back:
             self.two_way += 1
-        fwd_offsets = [-(lanes - i - 0.5) * width for i in range(lanes)] if back else [
-            (i - (lanes - 1) / 2) * width for i in range(lanes)
-        ]
+        fwd_offsets = (
+            [-(lanes - i - 0.5) * width for i in range(lanes)]
+            if back
+            else [(i - (lanes - 1) / 2) * width for i in range(lanes)]
+        )
         handle = RoadHandle([], [])
         in_junction = junction is not None and junction.kind != "merge"
         for i, off in enumerate(fwd_offsets):
@@ -219,9 +221,23 @@ class TownBuilder:
         return p
 
     def crosswalk(
-        self, junction: Junction, start: np.ndarray, end: np.ndarray, lanes: list[int], group: int | None, width: float = 3.0
+        self,
+        junction: Junction,
+        start: np.ndarray,
+        end: np.ndarray,
+        lanes: list[int],
+        group: int | None,
+        width: float = 3.0,
     ) -> Crosswalk:
-        cw = Crosswalk(len(self.crosswalks), junction.id, np.asarray(start, float), np.asarray(end, float), width, list(lanes), group)
+        cw = Crosswalk(
+            len(self.crosswalks),
+            junction.id,
+            np.asarray(start, float),
+            np.asarray(end, float),
+            width,
+            list(lanes),
+            group,
+        )
         self.crosswalks.append(cw)
         return cw
 

@@ -69,7 +69,9 @@ class ConflictMap:
                     # Never green together: the phase plan separates them, and only a car still
                     # inside when the lights change can meet the other (see reservations.py).
                     separated = j.kind == "signalised" and self._group(ra) != self._group(rb)
-                    self._add(ids[a], sa, ids[b], sb, exits=(ea, eb), into=self.separated if separated else self.by_lane)
+                    self._add(
+                        ids[a], sa, ids[b], sb, exits=(ea, eb), into=self.separated if separated else self.by_lane
+                    )
         # Merges: lanes sharing a successor meet at their ends.
         preds: dict[int, list[int]] = defaultdict(list)
         for r in recs:
@@ -89,8 +91,16 @@ class ConflictMap:
                 return self.town.signal_heads[head].group
         return None
 
-    def _add(self, a: int, sa: float, b: int, sb: float, merge: bool = False,
-             exits: tuple[float, float] = (0.0, 0.0), into: dict | None = None) -> None:
+    def _add(
+        self,
+        a: int,
+        sa: float,
+        b: int,
+        sb: float,
+        merge: bool = False,
+        exits: tuple[float, float] = (0.0, 0.0),
+        into: dict | None = None,
+    ) -> None:
         ea, eb = max(exits[0], sa), max(exits[1], sb)
         into = self.by_lane if into is None else into
         into[a].append(Conflict(a, sa, b, sb, merge, ea, eb))

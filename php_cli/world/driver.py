@@ -103,7 +103,7 @@ class LanePath:
             pts = poly[-2:]
             i0 = len(poly) - 2
         head = geo.interpolate(poly, [max(s0, 0.0)])
-        rest = pts[cum[i0:i0 + len(pts)] > s0]
+        rest = pts[cum[i0 : i0 + len(pts)] > s0]
         out = np.concatenate([head, rest]) if len(rest) else np.concatenate([head, poly[-1:]])
         return out, cum
 
@@ -183,8 +183,9 @@ def arrival_time(distance: float, v: float, accel: float) -> float:
     return (-v + math.sqrt(v * v + 2.0 * accel * distance)) / accel
 
 
-def pursuit(position: np.ndarray, heading: float, speed: float, target_at, s: float,
-            p: DriverParams, length: float) -> float:
+def pursuit(
+    position: np.ndarray, heading: float, speed: float, target_at, s: float, p: DriverParams, length: float
+) -> float:
     """Pure-pursuit steering angle [rad] toward the path point one look-ahead away.
 
     highway-env's bicycle model turns at ``v sin(beta) / (length / 2)`` with
@@ -219,8 +220,9 @@ class Driver:
             best = min(best, lim if off <= 0 else math.sqrt(lim * lim + 1.2 * p.decel * off))
         return best
 
-    def leader_gap(self, me, path: LanePath, occ: Occupancy, horizon: float,
-                   ahead: list[tuple[int, float]] | None = None) -> tuple[float, float]:
+    def leader_gap(
+        self, me, path: LanePath, occ: Occupancy, horizon: float, ahead: list[tuple[int, float]] | None = None
+    ) -> tuple[float, float]:
         """Gap [m] (bumper to bumper) and closing speed [m/s] to the nearest thing on the path ahead.
 
         Vehicles are found by lane (cars on the path's lanes, and on connectors that branch
@@ -283,9 +285,15 @@ class Driver:
             return np.inf
         return float(np.min(s_c[hit]) - 2.0 - me.LENGTH / 2 - 1.0)
 
-    def yield_gap(self, me, path: LanePath, claims: dict[int, list[tuple[object, float, float]]],
-                  ahead: list[tuple[int, float]], occ: Occupancy,
-                  passage: tuple[tuple[int, ...], float] | None = None) -> tuple[float, float]:
+    def yield_gap(
+        self,
+        me,
+        path: LanePath,
+        claims: dict[int, list[tuple[object, float, float]]],
+        ahead: list[tuple[int, float]],
+        occ: Occupancy,
+        passage: tuple[tuple[int, ...], float] | None = None,
+    ) -> tuple[float, float]:
         """Where the driver must wait for conflicting vehicles outside the reservations: (yield
         stop, block stop), metres from the driver's centre to the stop point, inf where nothing
         applies.
@@ -397,8 +405,9 @@ class Driver:
             off += lengths[lid]
         return None
 
-    def junction_stop(self, me, path: LanePath, occ: Occupancy, claims,
-                      passage: tuple[tuple[int, ...], float] | None) -> float:
+    def junction_stop(
+        self, me, path: LanePath, occ: Occupancy, claims, passage: tuple[tuple[int, ...], float] | None
+    ) -> float:
         """Metres from the driver's centre to where it must stop short of the next junction, inf if
         it may go on. Close to the entry (within its comfortable braking distance plus
         ``reserve_margin``) the driver reserves the passage when :meth:`may_enter` allows; until

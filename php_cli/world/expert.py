@@ -152,7 +152,9 @@ class Expert:
             # A second change started mid-change: the body still covers both lanes it leaves.
             self.changing_from.append(self.path.lanes[0])
             self.i += 1
-            self.path = LanePath(self._segment(self.i), float(self.town.lane(target).lane.local_coordinates(ego.position)[0]))
+            self.path = LanePath(
+                self._segment(self.i), float(self.town.lane(target).lane.local_coordinates(ego.position)[0])
+            )
         target = self.pending_change()
         self.merge_request = None
         if target is not None and self.path.remaining(self.town) < MERGE_REQUEST_DISTANCE:

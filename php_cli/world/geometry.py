@@ -108,9 +108,7 @@ def from_frame(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """Points in the frame of ``pose`` back into the world frame."""
     c, s = np.cos(pose[2]), np.sin(pose[2])
     p = np.asarray(points, dtype=float)
-    return np.stack(
-        [pose[0] + c * p[..., 0] - s * p[..., 1], pose[1] + s * p[..., 0] + c * p[..., 1]], axis=-1
-    )
+    return np.stack([pose[0] + c * p[..., 0] - s * p[..., 1], pose[1] + s * p[..., 0] + c * p[..., 1]], axis=-1)
 
 
 def box_corners(xy: np.ndarray, heading: np.ndarray, length: np.ndarray, width: np.ndarray) -> np.ndarray:

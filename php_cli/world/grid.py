@@ -28,8 +28,9 @@ def junction_radius(lanes: int) -> float:
     return 9.0 + 3.5 * lanes
 
 
-def wire_junction(b: TownBuilder, j: Junction, arms: dict[int, Arm], signalised: bool,
-                  major: tuple[int, ...] = (0, 2)) -> None:
+def wire_junction(
+    b: TownBuilder, j: Junction, arms: dict[int, Arm], signalised: bool, major: tuple[int, ...] = (0, 2)
+) -> None:
     """Connectors of a 4-way (or 3-way) junction: straight lane by lane, right turns from the
     rightmost lane, left turns from the leftmost; lights (one phase per arm) or priorities."""
     for k, arm in arms.items():

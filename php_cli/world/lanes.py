@@ -85,8 +85,9 @@ class PolylineLane(AbstractLane):
             return (along if end == 0 else self.length + along), float(across)
         return s0, float(lat[0])
 
-    def local_coordinates_near(self, position: np.ndarray, s_hint: float, back: float = 5.0,
-                               ahead: float = 30.0) -> tuple[float, float]:
+    def local_coordinates_near(
+        self, position: np.ndarray, s_hint: float, back: float = 5.0, ahead: float = 30.0
+    ) -> tuple[float, float]:
         """``local_coordinates`` searching only the part of the lane near ``s_hint`` [m].
 
         A vehicle moves a metre or two per step, so its new ``s`` lies close to the old

@@ -53,10 +53,12 @@ class Reservations:
     def __init__(self, town: Town, conflicts: ConflictMap) -> None:
         self.town = town
         kinds = {j.id: j.kind for j in town.junctions}
-        self.reserved = np.array([
-            bool(r.junction) and r.junction_id is not None and kinds[r.junction_id] in RESERVED_KINDS
-            for r in town.lanes
-        ])
+        self.reserved = np.array(
+            [
+                bool(r.junction) and r.junction_id is not None and kinds[r.junction_id] in RESERVED_KINDS
+                for r in town.lanes
+            ]
+        )
         self.zones: dict[int, list[Conflict]] = defaultdict(list)
         for table in (conflicts.by_lane, conflicts.separated):
             for lane, cs in table.items():

@@ -44,8 +44,18 @@ class LaneSet:
     def empty() -> LaneSet:
         z2 = np.zeros((0, 2), np.float32)
         z = np.zeros(0, np.float32)
-        return LaneSet(np.zeros(0, np.int32), np.zeros(1, np.int32), z2, z2, z2, z,
-                       np.zeros(0, bool), z, np.zeros(0, np.int8), np.zeros(0, np.int8))
+        return LaneSet(
+            np.zeros(0, np.int32),
+            np.zeros(1, np.int32),
+            z2,
+            z2,
+            z2,
+            z,
+            np.zeros(0, bool),
+            z,
+            np.zeros(0, np.int8),
+            np.zeros(0, np.int8),
+        )
 
 
 @dataclass
@@ -111,6 +121,8 @@ class SceneState:
     lights: LightSet
     crosswalks: CrosswalkSet = field(default_factory=CrosswalkSet.empty)
     route_lanes: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # lane ids ahead, in order
-    plan_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.float32))  # (K, 2) the path the expert drives next, 1 m apart, from the ego on
+    plan_path: np.ndarray = field(
+        default_factory=lambda: np.zeros((0, 2), np.float32)
+    )  # (K, 2) the path the expert drives next, 1 m apart, from the ego on
     signal: int = SIGNAL_NONE  # light governing the ego's route within 30 m
     target_point: np.ndarray = field(default_factory=lambda: np.zeros(2, np.float32))  # ego frame [m]

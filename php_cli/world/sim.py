@@ -122,7 +122,11 @@ class Episode:
         walkers = self.walkers.walkers if self.walkers else []
         hits = self.monitor.check_collisions(self.ego, [*self.traffic.cars, *walkers], self.t)
         for c in self.traffic.cars:
-            if hits and c.crashed_at is None and np.linalg.norm(c.position - self.ego.position) < self.cfg.traffic.ego_hit_radius:
+            if (
+                hits
+                and c.crashed_at is None
+                and np.linalg.norm(c.position - self.ego.position) < self.cfg.traffic.ego_hit_radius
+            ):
                 c.crashed_at = self.t
         self.monitor.check_red_light(self.ego, self.lights, self.t)
         lane_state = self.monitor.check_lane(self.ego)

@@ -287,8 +287,9 @@ def boxes_overlap(a, b) -> bool:
     return polygons_overlap(footprint(a), footprint(b))
 
 
-def build_occupancy(town: Town, vehicles: list, walkers: list, walls: list, light_state: np.ndarray,
-                    reservations: Reservations) -> Occupancy:
+def build_occupancy(
+    town: Town, vehicles: list, walkers: list, walls: list, light_state: np.ndarray, reservations: Reservations
+) -> Occupancy:
     """Index this step's vehicles by lane, the closed stop lines (the red/yellow walls) by the lanes they end."""
     on_lane: dict[int, list] = {}
     for v in vehicles:

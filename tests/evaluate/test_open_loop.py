@@ -285,15 +285,17 @@ def test_average_precision_without_ground_truth_is_undefined():
 
 
 def test_attribute_f1_on_matched_lanes():
-    occ = np.ones((2, NP), np.uint8)
+    occ = np.ones((3, NP), np.uint8)
     occ[0, [1, 5]] = 0  # lane 0, cross-section 1 occupied (both its points)
-    plan = np.zeros((2, NP), np.uint8)
+    plan = np.zeros((3, NP), np.uint8)
     plan[0, [0, 1, 4, 5]] = 1
-    gt = frame([along_x(0.0), along_x(3.5)], int_=[1, 0], dir_=[1, 1], occ=occ, plan=plan)
+    gt = frame([along_x(0.0), along_x(3.5), along_x(-3.5)], int_=[1, 0, 0], dir_=[1, 1, 1], occ=occ, plan=plan)
     points = np.zeros((1, ND, NP, 2), np.float32)
     points[0, :4] = along_x(0.0), along_x(3.5), far(), along_x(-3.5)
     pred = as_prediction(gt, score=[[0.9, 0.9, 0.9, 0.3]], points=points)
-    pred["int_prob"][0] = [0.9, 0.8, 1.0, 1.0]  # lane 1 wrongly a junction lane; the unmatched ones never count
+    # lane 1 wrongly a junction lane; neither the unmatched far one nor the one on lane 2 under
+    # min_score (a miss, not a detection) counts, though both say junction too
+    pred["int_prob"][0] = [0.9, 0.8, 1.0, 1.0]
     pred["dir_prob"][0] = [0.9, 0.2, 1.0, 1.0]  # lane 1's dir missed
     pred["occ_prob"][0, 0] = [1, 0, 0, 1, 1, 0, 1, 1]  # occupied said at 1, 2, 5: 1 and 5 right, 2 wrong
     pred["occ_prob"][0, 1] = 1.0
@@ -309,8 +311,8 @@ def test_attribute_f1_on_matched_lanes():
     assert (a["occ"]["tp"], a["occ"]["fp"], a["occ"]["fn"]) == (2, 1, 0) and a["occ"]["f1"] == pytest.approx(0.8)
     # plan: tp 3, fp 1, fn 1 -> F1 6/8
     assert (a["plan"]["tp"], a["plan"]["fp"], a["plan"]["fn"]) == (3, 1, 1) and a["plan"]["f1"] == 0.75
-    # lanes at score >= 0.5 within 1 m: 2 matched, the far one a false positive; the 0.3 one is not a detection
-    assert (r["lane"]["tp"], r["lane"]["fp"], r["lane"]["fn"]) == (2, 1, 0)
+    # lanes at score >= 0.5 within 1 m: 2 matched, the far one a false positive, lane 2 missed
+    assert (r["lane"]["tp"], r["lane"]["fp"], r["lane"]["fn"]) == (2, 1, 1)
     assert r["f1"]["plan"] == 0.75
 
 

@@ -14,8 +14,20 @@ def labelled8(tmp_path_factory) -> str:
     raw, lab = root / "raw", root / "labelled"
     runner = CliRunner()
     r = runner.invoke(
-        cli, ["gen-data", "--towns", "suburb,highway", "--episodes", "2", "--frames", "4", "--image-size", "64",
-              "-o", str(raw)],  # fmt: skip
+        cli,
+        [
+            "gen-data",
+            "--towns",
+            "suburb,highway",
+            "--episodes",
+            "2",
+            "--frames",
+            "4",
+            "--image-size",
+            "64",
+            "-o",
+            str(raw),
+        ],  # fmt: skip
     )
     assert r.exit_code == 0, r.output
     # 10 x 10 double-edges keep the decoder small, so training tests stay fast

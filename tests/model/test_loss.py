@@ -41,8 +41,8 @@ def test_matching_cost_equals_the_hand_computed_values():
     ln2, l75, l25 = math.log(2), -math.log(0.75), -math.log(0.25)
     expected = [[5 * 2 * ln2 + 2 * 0.4, 5 * 2 * ln2 + 2 * 0.4], [5 * 2 * l75, 5 * (l75 + l25) + 2 * 0.8]]
     assert np.allclose(cost.numpy(), expected, atol=1e-5)
-    (q, g), = hungarian_match(outputs, gt, BEV)
-    assert dict(zip(q.tolist(), g.tolist())) == {1: 0, 0: 1}  # 2.877 + 7.731 beats 7.731 + 9.970
+    ((q, g),) = hungarian_match(outputs, gt, BEV)
+    assert dict(zip(q.tolist(), g.tolist(), strict=True)) == {1: 0, 0: 1}  # 2.877 + 7.731 beats 7.731 + 9.970
 
 
 def test_matching_does_not_depend_on_the_order_of_the_ground_truth():
@@ -53,10 +53,10 @@ def test_matching_does_not_depend_on_the_order_of_the_ground_truth():
           "points": torch.rand(1, nd, n, 2) * 40 - 10}  # fmt: skip
     perm = torch.tensor([2, 0, 3, 1])
     shuffled = {k: v[:, perm] for k, v in gt.items()}
-    (q1, g1), = hungarian_match(outputs, gt, BEV)
-    (q2, g2), = hungarian_match(outputs, shuffled, BEV)
-    pairs1 = {(int(a), int(b)) for a, b in zip(q1, g1)}
-    pairs2 = {(int(a), int(perm[b])) for a, b in zip(q2, g2)}  # back to the original gt numbering
+    ((q1, g1),) = hungarian_match(outputs, gt, BEV)
+    ((q2, g2),) = hungarian_match(outputs, shuffled, BEV)
+    pairs1 = {(int(a), int(b)) for a, b in zip(q1, g1, strict=True)}
+    pairs2 = {(int(a), int(perm[b])) for a, b in zip(q2, g2, strict=True)}  # back to the original gt numbering
     assert pairs1 == pairs2 and len(pairs1) == 3
 
 

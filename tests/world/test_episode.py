@@ -14,7 +14,9 @@ def trace(town, seed: int, steps: int) -> np.ndarray:
     for _ in range(steps):
         ep.step()
         cars = sorted((float(c.position[0]), float(c.position[1]), float(c.speed)) for c in ep.traffic.cars)
-        rows.append([ep.ego.position[0], ep.ego.position[1], ep.ego.heading, ep.ego.speed, len(cars), *np.ravel(cars)[:30]])
+        rows.append(
+            [ep.ego.position[0], ep.ego.position[1], ep.ego.heading, ep.ego.speed, len(cars), *np.ravel(cars)[:30]]
+        )
     width = max(len(r) for r in rows)
     return np.array([r + [np.nan] * (width - len(r)) for r in rows])
 
@@ -37,7 +39,10 @@ def test_determinism_in_a_real_town_across_processes():
         "ep=Episode(get_town('suburb'),11);[ep.step() for _ in range(150)];"
         "print(repr(ep.ego.position.tolist()), len(ep.traffic.cars), repr(ep.route.lanes))"
     )
-    out = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout for _ in range(2)]
+    out = [
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+        for _ in range(2)
+    ]
     assert out[0] == out[1] and out[0].strip()
 
 

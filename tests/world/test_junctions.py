@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import pytest
 
+from php_cli.world.conflicts import conflicts_of
+from php_cli.world.driver import LanePath
+from php_cli.world.reservations import Reservations
 from php_cli.world.routes import RoutePlanner
 from php_cli.world.sim import Episode
 
@@ -81,8 +84,11 @@ def test_a_roundabout_entry_waits_for_the_ring_car(small_roundabout):
     ring_back = town.lane(ring_before).predecessors[0]
     approach = town.lane(entry).predecessors[0]
     exit_north = next(s for s in town.lane(ring_in).successors if not town.lane(town.lane(s).successors[0]).junction)
-    route = RoutePlanner(town).build([approach, entry, ring_in, exit_north, town.lane(exit_north).successors[0]],
-                                     town.lane(approach).length - 25.0, 10.0)
+    route = RoutePlanner(town).build(
+        [approach, entry, ring_in, exit_north, town.lane(exit_north).successors[0]],
+        town.lane(approach).length - 25.0,
+        10.0,
+    )
     ep = empty_episode(town, route=route)
     ep.ego.speed = 6.0
     # Both reach the merge about 6 s from now: the ring has way.
@@ -99,3 +105,44 @@ def test_a_roundabout_entry_waits_for_the_ring_car(small_roundabout):
     assert ring_through_first, "the ego reached the merge zone only once the ring car had left it"
     assert ep.traffic.crash_events == 0 and sum(ep.monitor.inf.collisions.values()) == 0
     assert ep.reason == "completed"
+
+
+class Body:
+    """What the reservations look at: a lane path, a length and a speed."""
+
+    LENGTH = 4.6
+
+    def __init__(self, lanes: list[int], s: float, speed: float = 5.0) -> None:
+        self.path = LanePath(lanes, s)
+        self.speed = speed
+
+
+def test_a_reserved_crossing_zone_is_exclusive_until_the_holders_rear_has_left_it(t_junction):
+    town = t_junction
+    south_left = connector(town, (1.75, -12.0), (-12.0, 1.75))
+    east_left = connector(town, (12.0, 1.75), (-1.75, -12.0))
+    res = Reservations(town, conflicts_of(town))
+    zone = next(c for c in conflicts_of(town).by_lane[east_left] if c.other == south_left)
+    a = Body([east_left, town.lane(east_left).successors[0]], 1.0)
+    follower = Body([town.lane(east_left).predecessors[0], east_left], 5.0)
+    b = Body([town.lane(south_left).predecessors[0], south_left], 5.0)
+    res.reserve(a, (east_left,))
+    assert res.blocker(b, (south_left,)) is a
+    assert res.blocker(follower, (east_left,)) is None, "a car behind on the same lane may follow"
+    a.path.s = zone.s_exit + a.LENGTH / 2 - 0.5  # the rear still 0.5 m inside the zone
+    res.update([a, b, follower], t=1.0)
+    assert res.blocker(b, (south_left,)) is a
+    a.path.s = zone.s_exit + a.LENGTH / 2 + 2.0
+    res.update([a, b, follower], t=1.1)
+    assert res.blocker(b, (south_left,)) is None
+    # A reservation made before the entry is given back after standing there for 2 s, and
+    # everything of a vehicle that has gone.
+    res.reserve(b, (south_left,))
+    b.speed = 0.0
+    res.update([a, b], t=2.0)
+    assert res.blocker(a, (east_left,)) is b
+    res.update([a, b], t=4.2)
+    assert res.blocker(a, (east_left,)) is None
+    res.reserve(b, (south_left,))
+    res.update([a], t=4.3)
+    assert res.blocker(a, (east_left,)) is None and b not in res.holds

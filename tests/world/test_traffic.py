@@ -67,8 +67,9 @@ def test_crashed_cars_are_cleared():
 def test_no_car_spawns_inside_the_stopping_distance_of_a_vehicle_behind_it():
     # A fast two-lane road: the ego at 25 m/s needs about (25^2 - v^2) / (2 * 2.5) m to brake down
     # to a new car's speed v (the issue's `highway` collision 1.5 s after the start).
-    town = grid_town("fast_pair", nx=2, ny=1, block=600.0, lanes=2, signalised=False, crosswalks=False,
-                     speed_limit=30.0)
+    town = grid_town(
+        "fast_pair", nx=2, ny=1, block=600.0, lanes=2, signalised=False, crosswalks=False, speed_limit=30.0
+    )
     brake, margin = 2.5, 6.0  # [m/s^2], [m]: TrafficConfig's spawn_decel and spawn_margin
     checked = 0
     for seed in range(6):

@@ -262,7 +262,14 @@ class Layout:
         # Opposite approaches share a phase (permitted left turns give way to oncoming traffic).
         reps: list[float] = []
         for a in approaches:
-            group = next((g for g, r in enumerate(reps) if abs(abs(float(geo.wrap_to_pi(a.out - r))) - math.pi) < math.radians(30)), None)
+            group = next(
+                (
+                    g
+                    for g, r in enumerate(reps)
+                    if abs(abs(float(geo.wrap_to_pi(a.out - r))) - math.pi) < math.radians(30)
+                ),
+                None,
+            )
             if group is None:
                 reps.append(a.out)
                 group = len(reps) - 1
