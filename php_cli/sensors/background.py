@@ -43,7 +43,9 @@ def headlight(xy_ego: np.ndarray, weather: Weather) -> np.ndarray:
     if not weather.night or weather.headlights <= 0:
         return np.zeros((*xy.shape[:-1], 3))
     beam, rear = _lamp_light(xy)
-    return weather.headlights * (0.9 * beam[..., None] * np.array(BEAM_TINT) + 0.12 * rear[..., None] * np.array(REAR_TINT))
+    return weather.headlights * (
+        0.9 * beam[..., None] * np.array(BEAM_TINT) + 0.12 * rear[..., None] * np.array(REAR_TINT)
+    )
 
 
 def _lamp_light(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -120,7 +122,9 @@ def _camera_headlights(cam: CameraConfig, config: RenderConfig) -> tuple[np.ndar
     """Per channel, the (H, W) float32 light of the ego's lamps on the ground the camera sees,
     per unit of ``Weather.headlights`` (see :func:`headlight`)."""
     beam, rear = _lamp_light(_camera_geometry(cam, config).hit)
-    return tuple(np.float32(0.9 * b) * beam + np.float32(0.12 * r) * rear for b, r in zip(BEAM_TINT, REAR_TINT, strict=True))
+    return tuple(
+        np.float32(0.9 * b) * beam + np.float32(0.12 * r) * rear for b, r in zip(BEAM_TINT, REAR_TINT, strict=True)
+    )
 
 
 @lru_cache(maxsize=64)
@@ -138,7 +142,9 @@ def camera_ground(cam: CameraConfig, weather: Weather, config: RenderConfig) -> 
     wet_sheen = g.fresnel * np.float32(weather.wetness * 0.55)
     a_planes, b_planes = [], []
     for c in range(3):
-        lit = np.float32(light[c]) if lamps is None else np.float32(light[c]) + np.float32(weather.headlights) * lamps[c]
+        lit = (
+            np.float32(light[c]) if lamps is None else np.float32(light[c]) + np.float32(weather.headlights) * lamps[c]
+        )
         a_planes.append(clear * lit)
         horizon, top = np.float32(weather.sky_horizon[c]), np.float32(weather.sky_top[c])
         sky = horizon + g.sky_t * (top - horizon)  # seen above the horizon, mirrored by a wet road

@@ -173,7 +173,9 @@ def _dashes(edge: np.ndarray, offsets: np.ndarray, dashed: np.ndarray, on: float
     s1 = np.minimum(s0 + on, np.take(length, piece))
     keep = s1 > s0 + 0.2
     piece = np.compress(keep, piece)
-    pts, _ = _at_arc(edge, offsets, cum, np.tile(piece, 2), np.concatenate([np.compress(keep, s0), np.compress(keep, s1)]))
+    pts, _ = _at_arc(
+        edge, offsets, cum, np.tile(piece, 2), np.concatenate([np.compress(keep, s0), np.compress(keep, s1)])
+    )
     m = len(piece)
     return np.stack([pts[:m], pts[m:]], axis=1), piece
 
@@ -301,8 +303,11 @@ def _puddles(left: np.ndarray, right: np.ndarray, offsets: np.ndarray, ids: np.n
         return [np.zeros((0, PUDDLE_VERTICES, 2))] * n_lanes
     n_points = np.diff(offsets).tolist()
     u = np.concatenate(
-        [np.random.default_rng([i & 0xFFFFFFFF, p, 90210]).uniform(0.0, 1.0, (5, k))
-         for i, p, k in zip(ids.tolist(), n_points, count.tolist(), strict=True) if k],  # fmt: skip
+        [
+            np.random.default_rng([i & 0xFFFFFFFF, p, 90210]).uniform(0.0, 1.0, (5, k))
+            for i, p, k in zip(ids.tolist(), n_points, count.tolist(), strict=True)
+            if k
+        ],  # fmt: skip
         axis=1,
     )
     lane = np.repeat(np.arange(n_lanes), count)

@@ -167,10 +167,10 @@ def _to(labels: dict[str, torch.Tensor], device: torch.device) -> dict[str, torc
 @torch.no_grad()
 def validate(model: PHPNet, loss_fn: PHPLoss, cache: FrameCache, batch_size: int, device: torch.device) -> dict:
     """Mean loss terms and the open-loop metrics on ``cache``."""
-    from php_cli.evaluate.open_loop import OpenLoopMetrics
+    from php_cli.evaluate.open_loop import OpenLoopConfig, OpenLoopMetrics
 
     model.eval()
-    metrics = OpenLoopMetrics()
+    metrics = OpenLoopMetrics(OpenLoopConfig(min_score=float(model.cfg.min_score)))
     sums: dict[str, float] = {}
     n = 0
     for start in range(0, len(cache), batch_size):
@@ -409,12 +409,9 @@ def train(
         dist.destroy_process_group()
     if log is not None:
         log.close()
-        try:
-            from php_cli.train.curves import draw_curves
+        from php_cli.train.curves import draw_curves
 
-            draw_curves(out / "metrics.jsonl", out / "curves.png")
-        except ImportError:
-            pass
+        draw_curves(out / "metrics.jsonl", out / "curves.png")
     return {
         "run": str(out),
         "best": str(out / "best.pt"),

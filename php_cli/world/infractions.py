@@ -90,7 +90,10 @@ class InfractionMonitor:
         hits = []
         mine = footprint(ego)
         for o in others:
-            if math.hypot(o.position[0] - ego.position[0], o.position[1] - ego.position[1]) > (ego.LENGTH + o.LENGTH) / 2 + 2.5:
+            if (
+                math.hypot(o.position[0] - ego.position[0], o.position[1] - ego.position[1])
+                > (ego.LENGTH + o.LENGTH) / 2 + 2.5
+            ):
                 continue
             if not getattr(o, "collidable", True):
                 continue

@@ -96,8 +96,10 @@ class LightController:
         self._yellow = np.array([p.yellow for p in plans])
         self._slot = np.array([p.green + p.yellow + p.all_red for p in plans])
         self._cycle = np.array(
-            [p.groups * (p.green + p.yellow + p.all_red) + (PED_WALK + PED_CLEAR if self.ped[h.junction] else 0.0)
-             for p, h in zip(plans, self.heads, strict=True)]
+            [
+                p.groups * (p.green + p.yellow + p.all_red) + (PED_WALK + PED_CLEAR if self.ped[h.junction] else 0.0)
+                for p, h in zip(plans, self.heads, strict=True)
+            ]
         )
         self._offset = np.array([p.offset for p in plans])
         self.head_xy = np.array([h.position for h in self.heads], float).reshape(-1, 2)

@@ -72,8 +72,12 @@ class TownNetwork(RoadNetwork):
         """Ids of lanes with a segment start within ``radius`` m of ``point`` (sorted), through the grid."""
         lo = np.floor((np.asarray(point[:2], float) - radius) / CELL).astype(int)
         hi = np.floor((np.asarray(point[:2], float) + radius) / CELL).astype(int)
-        parts = [self._cells[(i, j)] for i in range(lo[0], hi[0] + 1) for j in range(lo[1], hi[1] + 1)
-                 if (i, j) in self._cells]
+        parts = [
+            self._cells[(i, j)]
+            for i in range(lo[0], hi[0] + 1)
+            for j in range(lo[1], hi[1] + 1)
+            if (i, j) in self._cells
+        ]
         if not parts:
             return np.zeros(0, dtype=self.seg_lane.dtype)
         segs = np.unique(np.concatenate(parts))

@@ -86,7 +86,10 @@ class RoutePlanner:
             rec = recs[lanes[i]]
             # Consecutive lane changes on one road share its length evenly.
             j = i
-            while j + 1 < len(lanes) and lanes[j + 1] in (recs[lanes[j]].left_neighbour, recs[lanes[j]].right_neighbour):
+            while j + 1 < len(lanes) and lanes[j + 1] in (
+                recs[lanes[j]].left_neighbour,
+                recs[lanes[j]].right_neighbour,
+            ):
                 j += 1
             last = j == len(lanes) - 1
             s_out = end_s if last else rec.length
@@ -102,11 +105,17 @@ class RoutePlanner:
         keep = np.ones(len(poly), dtype=bool)
         keep[1:] = np.linalg.norm(np.diff(poly, axis=0), axis=1) > 1e-6
         poly = geo.resample_step(poly[keep], 1.0)
-        return Route(lanes=list(lanes), start_s=start_s, end_s=end_s, polyline=poly,
-                     length=float(geo.cumulative_length(poly)[-1]))
+        return Route(
+            lanes=list(lanes),
+            start_s=start_s,
+            end_s=end_s,
+            polyline=poly,
+            length=float(geo.cumulative_length(poly)[-1]),
+        )
 
-    def sample(self, rng: np.random.Generator, length_range: tuple[float, float] | None = None,
-               tries: int = 200) -> Route:
+    def sample(
+        self, rng: np.random.Generator, length_range: tuple[float, float] | None = None, tries: int = 200
+    ) -> Route:
         """A random route whose length lies in ``length_range`` [m] (the town's default if None).
 
         Starts on a non-junction lane, at least 10 m from its ends where it can.
