@@ -152,11 +152,13 @@ def set_rng_state(state: dict[str, Any]) -> None:
 # -- epochs ---------------------------------------------------------------------------------
 
 
-def epoch_indices(weights: torch.Tensor, size: int, seed: int, epoch: int) -> torch.Tensor:
-    """The frames of epoch ``epoch``: ``size`` draws by ``weights`` (with replacement), or a permutation."""
+def epoch_indices(weights: torch.Tensor | None, size: int, seed: int, epoch: int, frames: int) -> torch.Tensor:
+    """The ``size`` frames of epoch ``epoch`` out of ``frames``: draws by ``weights`` (with replacement),
+    or, without weights, whole permutations of the frames one after another."""
     g = torch.Generator().manual_seed(int(seed) * 1_000_003 + int(epoch))
     if weights is None:
-        return torch.randperm(size, generator=g)
+        rounds = -(-size // frames)
+        return torch.cat([torch.randperm(frames, generator=g) for _ in range(rounds)])[:size]
     return torch.multinomial(weights, size, replacement=True, generator=g)
 
 
@@ -347,7 +349,7 @@ def train(
     model.train()
     epoch = step // steps_per_epoch
     while step < total:
-        order = epoch_indices(weights, epoch_size, cfg.seed, epoch)
+        order = epoch_indices(weights, epoch_size, cfg.seed, epoch, len(cache))
         first = step - epoch * steps_per_epoch
         for b in range(first, steps_per_epoch):
             if step >= total or (stopped_at is not None and step >= stopped_at):
@@ -387,7 +389,7 @@ def train(
                 if _score(result) > best:
                     best = _score(result)
                     checkpoint(out / "best.pt", epoch)
-            checkpoint(out / "last.pt", epoch)
+                checkpoint(out / "last.pt", epoch)  # with the validation's best, so a resume keeps it
             continue
         break
     bar.close()

@@ -18,7 +18,9 @@ QUIET = dict(balance=0.0, junction_boost=0.0, device="cpu")
 
 
 def test_tiny_overfits_eight_frames(labelled8, tmp_path):
-    cfg = TrainConfig(preset="tiny", steps=500, batch_size=8, lr=2e-3, warmup_steps=20, log_every=1, **QUIET)
+    cfg = TrainConfig(
+        preset="tiny", steps=600, batch_size=8, lr=3e-3, warmup_steps=20, log_every=1, epoch_size=400, **QUIET
+    )
     summary = train([labelled8], tmp_path / "run", preset("tiny"), cfg, progress=False, limit=8)
     assert summary["finished"] and summary["frames"] == 8
     records = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
