@@ -370,7 +370,7 @@ def train(
             for k in ("loss", *TERMS, "edge_error_m"):
                 window[k] = window.get(k, 0.0) + float(terms[k].detach())
             bar.update(1)
-            bar.set_postfix(loss=f"{float(terms['loss']):.3f}")
+            bar.set_postfix(loss=f"{float(terms['loss'].detach()):.3f}")
             if step % cfg.log_every == 0 or step == total:
                 dt = time.perf_counter() - t_window
                 k_steps = cfg.log_every if step % cfg.log_every == 0 else (step % cfg.log_every)
