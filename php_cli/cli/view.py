@@ -11,18 +11,6 @@ from php_cli.cli.common import BadInput, echo_warnings, output_option
 from php_cli.dataset.format import DatasetError
 
 
-def _ranges(indexes: list[int]) -> str:
-    """``[0, 1, 2, 5]`` -> ``"0..2, 5"``."""
-    parts, start = [], None
-    for i, v in enumerate(indexes):
-        if start is None:
-            start = v
-        if i + 1 == len(indexes) or indexes[i + 1] != v + 1:
-            parts.append(str(start) if start == v else f"{start}..{v}")
-            start = None
-    return ", ".join(parts) or "none"
-
-
 @click.command(name="view")
 @click.argument("dataset", type=click.Path(path_type=str))
 @click.option("--episode", type=int, default=0, show_default=True, help="Episode index.")
@@ -62,7 +50,9 @@ def view(
         with echo_warnings():
             ds = Dataset(dataset)
             if episode not in ds.episode_indexes():
-                raise BadInput(f"{dataset}: no episode {episode} (episodes: {_ranges(ds.episode_indexes())})")
+                from php_cli.export.source import ranges
+
+                raise BadInput(f"{dataset}: no episode {episode} (episodes: {ranges(ds.episode_indexes())})")
             frames = ds.episode_meta(episode)["frames"]
             if not 0 <= frame < frames:
                 raise BadInput(f"{dataset}: episode {episode} has {frames} frames (0..{frames - 1}), not frame {frame}")
