@@ -21,6 +21,35 @@ class BadInput(click.ClickException):
     exit_code = 2
 
 
+def names_from_stdin(key: str, what: str, producer: str, *, every_line: bool = False) -> list[str]:
+    """What a command was given as ``-``: path lines on stdin, or the JSON lines another command prints.
+
+    Each line is a path, or a JSON object whose ``key`` entry is one (``php gen-data`` and
+    ``php label`` print ``out``, ``php train`` prints ``best``). Only the last non-empty line
+    counts unless ``every_line`` (several datasets for ``php train``).
+
+    :param what: what the names are, for the errors ("a raw dataset folder")
+    :param producer: the command whose JSON line fits ("php gen-data")
+    :raises BadInput: stdin empty, a line that is not JSON, or a JSON line without ``key``
+    """
+    lines = [line.strip() for line in sys.stdin.read().splitlines() if line.strip()]
+    if not lines:
+        raise BadInput(f"stdin is empty: expected {what} or the JSON line {producer} prints")
+    names = []
+    for line in lines if every_line else lines[-1:]:
+        if not line.startswith("{"):
+            names.append(line)
+            continue
+        try:
+            doc = json.loads(line)
+        except json.JSONDecodeError as e:
+            raise BadInput(f"stdin: not a JSON line ({e.msg})") from e
+        if not isinstance(doc, dict) or not isinstance(doc.get(key), str) or not doc[key]:
+            raise BadInput(f'stdin: the JSON line has no "{key}" entry naming {what}')
+        names.append(doc[key])
+    return names
+
+
 def emit(obj: Any) -> None:
     """One JSON line on stdout (results go to stdout, everything else to stderr)."""
     sys.stdout.write(json.dumps(obj, sort_keys=False) + "\n")

@@ -340,8 +340,27 @@ def _leaves(data: dict[str, Any], prefix: str = "") -> Iterable[str]:
             yield from _leaves(value, f"{prefix}{key}.")
 
 
-def resolve_config(cls: type, params: Mapping[str, Any], ctx: click.Context) -> Any:
-    """The config of a command: defaults < ``--config`` file < ``--set`` < flags given; checked once."""
+def _under(base: Mapping[str, Any], data: Mapping[str, Any]) -> dict[str, Any]:
+    """``data`` laid over ``base``, nested objects merged key by key."""
+    out = dict(base)
+    for key, value in data.items():
+        below = out.get(key)
+        out[key] = _under(below, value) if isinstance(below, Mapping) and isinstance(value, Mapping) else value
+    return out
+
+
+def resolve_config(
+    cls: type,
+    params: Mapping[str, Any],
+    ctx: click.Context,
+    base: Callable[[dict[str, Any]], dict[str, Any]] | None = None,
+) -> Any:
+    """The config of a command: defaults < ``base`` < ``--config`` file < ``--set`` < flags given; checked once.
+
+    :param base: given what the user set (a dict of the keys given, nested), the values that
+        replace the dataclass defaults beneath them, e.g. the preset a ``--preset`` names; it
+        raises ConfigError naming the key at fault
+    """
     data: dict[str, Any] = {}
     source: dict[str, str] = {}  # dotted key -> "file", "--set" or the option's name
     path = params.get(CONFIG_PARAM)
@@ -373,7 +392,7 @@ def resolve_config(cls: type, params: Mapping[str, Any], ctx: click.Context) -> 
         return _option_name(options.get(parts[0]), key) if len(parts) == 1 and parts[0] in options else key
 
     try:
-        cfg = config_from_dict(cls, data)
+        cfg = config_from_dict(cls, _under(base(data), data) if base is not None else data)
         check = getattr(cfg, "check", None) or getattr(cfg, "validate", None)
         if check is not None:
             check()

@@ -5,13 +5,21 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
-import sys
 from pathlib import Path
 from typing import Any
 
 import click
 
-from php_cli.cli.common import AtLeast, BadInput, echo_warnings, emit, overwrite_option, resume_option, workers_option
+from php_cli.cli.common import (
+    AtLeast,
+    BadInput,
+    echo_warnings,
+    emit,
+    names_from_stdin,
+    overwrite_option,
+    resume_option,
+    workers_option,
+)
 from php_cli.cli.config import config_options, resolve_config
 from php_cli.dataset.format import DatasetError
 from php_cli.drive.agents import AGENT_KINDS
@@ -23,9 +31,7 @@ SUMMARY_KEYS = ("DS", "RC", "IS", "routes", "suite_routes", "complete")
 
 
 def _checkpoint_path(value: str) -> str:
-    from php_cli.model.checkpoint import checkpoint_from_stdin
-
-    return checkpoint_from_stdin(sys.stdin.read()) if value == "-" else value
+    return names_from_stdin("best", "a checkpoint path", "php train")[0] if value == "-" else value
 
 
 def checkpoint_identity(path: str) -> dict[str, Any]:

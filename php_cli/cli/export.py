@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from php_cli.cli.common import BadInput, echo_warnings, emit, output_option, overwrite_option
+from php_cli.cli.common import BadInput, echo_warnings, emit, names_from_stdin, output_option, overwrite_option
 from php_cli.cli.config import config_options, resolve_config
 from php_cli.dataset.format import DatasetError
 from php_cli.export.run import ExportConfig, export_dataset, load_predictor
@@ -90,9 +90,9 @@ def export(
         try:
             predictor = None
             if checkpoint is not None:
-                from php_cli.model.checkpoint import checkpoint_from_stdin
-
-                path = checkpoint_from_stdin(sys.stdin.read()) if checkpoint == "-" else checkpoint
+                path = (
+                    names_from_stdin("best", "a checkpoint path", "php train")[0] if checkpoint == "-" else checkpoint
+                )
                 try:
                     predictor = load_predictor(path, cfg.device)
                 except ValueError as e:  # a device that is not there

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from typing import Any
 
@@ -12,6 +11,7 @@ from php_cli.cli.common import (
     BadInput,
     echo_warnings,
     emit,
+    names_from_stdin,
     output_option,
     overwrite_option,
     resume_option,
@@ -22,23 +22,6 @@ from php_cli.dataset.config_io import ConfigError
 from php_cli.dataset.format import DatasetError
 from php_cli.label.config import LabelConfig
 from php_cli.label.dataset import label_dataset
-
-
-def raw_from_stdin(text: str) -> str:
-    """The raw dataset named on stdin: a path line, or the JSON summary line of ``php gen-data`` (its ``out``)."""
-    lines = [line.strip() for line in text.splitlines() if line.strip()]
-    if not lines:
-        raise BadInput("stdin is empty: expected a raw dataset folder or the JSON line php gen-data prints")
-    line = lines[-1]
-    if not line.startswith("{"):
-        return line
-    try:
-        doc = json.loads(line)
-    except json.JSONDecodeError as e:
-        raise BadInput(f"stdin: not a JSON line ({e.msg})") from e
-    if not isinstance(doc, dict) or not isinstance(doc.get("out"), str) or not doc["out"]:
-        raise BadInput('stdin: the JSON line has no "out" entry naming the raw dataset')
-    return doc["out"]
 
 
 def _progress(total: int):
@@ -78,7 +61,7 @@ def label(
     """
     cfg = resolve_config(LabelConfig, params, ctx)
     if raw == "-":
-        raw = raw_from_stdin(sys.stdin.read())
+        raw = names_from_stdin("out", "a raw dataset folder", "php gen-data")[0]
     try:
         with echo_warnings():
             summary = label_dataset(

@@ -1,69 +1,35 @@
 """``php train``: train the PHP network on labelled datasets and write a run folder.
 
-Parsing only: the flags, ``--config`` and ``--set`` become a ``TrainConfig`` (its nested
-``model`` holds the overrides of the preset's ``ModelConfig``), inputs are checked
+Parsing only: the flags, ``--config`` and ``--set`` become a ``TrainConfig`` whose nested
+``model`` is the preset's ``ModelConfig`` with the user's ``model.*`` keys over it, inputs are checked
 before anything is written, and ``php_cli.train.loop.train`` does the work.
 """
 
 from __future__ import annotations
 
-import json
 import os
-import sys
-from dataclasses import fields
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import click
 
-from php_cli.cli.common import BadInput, echo_warnings, emit, output_option
-from php_cli.cli.config import SET_PARAM, config_options, read_config_file, resolve_config
+from php_cli.cli.common import BadInput, echo_warnings, emit, names_from_stdin, output_option
+from php_cli.cli.config import config_options, resolve_config
 from php_cli.dataset.format import DatasetError
 
 
-def datasets_from_stdin(text: str) -> list[str]:
-    """Dataset folders named on stdin: path lines, or JSON lines with an ``out`` entry (php label's)."""
-    paths = []
-    for line in (line.strip() for line in text.splitlines()):
-        if not line:
-            continue
-        if line.startswith("{"):
-            try:
-                doc = json.loads(line)
-            except json.JSONDecodeError as e:
-                raise BadInput(f"stdin: not a JSON line ({e.msg})") from e
-            if not isinstance(doc, dict) or not isinstance(doc.get("out"), str):
-                raise BadInput('stdin: the JSON line has no "out" entry naming a labelled dataset')
-            paths.append(doc["out"])
-        else:
-            paths.append(line)
-    if not paths:
-        raise BadInput("stdin is empty: expected labelled dataset folders or the JSON line php label prints")
-    return paths
+def preset_under(data: dict[str, Any]) -> dict[str, Any]:
+    """The preset that ``--preset`` (or the config's ``preset``) names, as the model's defaults."""
+    from php_cli.dataset.config_io import ConfigError
+    from php_cli.model.config import preset
+    from php_cli.train.loop import TrainConfig
 
-
-def model_overrides(params: dict[str, Any]) -> dict[str, Any]:
-    """The ``model.*`` keys the user set (file, then ``--set``), to lay over the preset."""
-    from php_cli.cli.config import CONFIG_PARAM
-
-    out: dict[str, Any] = {}
-    if params.get(CONFIG_PARAM):
-        model = read_config_file(params[CONFIG_PARAM]).get("model") or {}
-        out.update(model if isinstance(model, dict) else {})
-    for item in params.get(SET_PARAM) or ():
-        key, _, value = item.partition("=")
-        key = key.strip().replace("-", "_")
-        if key.startswith("model."):
-            try:
-                parsed = json.loads(value)
-            except json.JSONDecodeError:
-                parsed = value
-            node = out
-            parts = key.split(".")[1:]
-            for p in parts[:-1]:
-                node = node.setdefault(p, {})
-            node[parts[-1]] = parsed
-    return out
+    name = data.get("preset", TrainConfig.preset)
+    try:
+        return {"model": preset(str(name)).to_dict()}
+    except ValueError as e:
+        raise ConfigError("preset", str(e)) from e
 
 
 def _train_config_class():
@@ -97,35 +63,17 @@ def train(datasets: tuple[str, ...], output: str, val: str | None, resume: bool,
       torchrun --nproc-per-node 2 -m php_cli train labelled -o runs/ddp --steps 50
     """
     from php_cli.model.checkpoint import CheckpointError
-    from php_cli.model.config import ModelConfig, preset
     from php_cli.train.loop import TrainConfig
     from php_cli.train.loop import train as run_training
 
     ctx = click.get_current_context()
-    cfg: TrainConfig = resolve_config(TrainConfig, params, ctx)
+    cfg: TrainConfig = resolve_config(TrainConfig, params, ctx, base=preset_under)
     paths = list(datasets)
     if "-" in paths:
-        paths = [p for p in paths if p != "-"] + datasets_from_stdin(sys.stdin.read())
-    try:
-        base = preset(cfg.preset)
-    except ValueError as e:
-        raise BadInput(f"--preset: {e}") from e
-    overrides = model_overrides(params)
-    merged = base.to_dict()
-    for key, value in overrides.items():
-        if key == "loss" and isinstance(value, dict):
-            merged["loss"].update(value)
-        else:
-            merged[key] = value
-    merged["hef"], merged["tgp"] = cfg.hef, cfg.tgp
-    try:
-        model_cfg = ModelConfig.from_dict(merged)
-    except (TypeError, ValueError) as e:
-        raise BadInput(f"--set model: {e}") from e
-    known = {f.name for f in fields(ModelConfig)}
-    for key in overrides:
-        if key not in known:
-            raise BadInput(f"--set model.{key}: unknown model config key")
+        paths = [p for p in paths if p != "-"] + names_from_stdin(
+            "out", "labelled dataset folders", "php label", every_line=True
+        )
+    model_cfg = replace(cfg.model, hef=cfg.hef, tgp=cfg.tgp)
     try:
         with echo_warnings():
             summary = run_training(

@@ -61,22 +61,3 @@ def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
         if key not in state:
             raise CheckpointError(path, f"has no {key!r} entry")
     return state
-
-
-def checkpoint_from_stdin(text: str) -> str:
-    """The checkpoint named on stdin: a path line, or ``php train``'s JSON line (its ``best``)."""
-    import json
-
-    lines = [line.strip() for line in text.splitlines() if line.strip()]
-    if not lines:
-        raise CheckpointError("-", "stdin is empty: expected a checkpoint path or the JSON line php train prints")
-    line = lines[-1]
-    if not line.startswith("{"):
-        return line
-    try:
-        doc = json.loads(line)
-    except json.JSONDecodeError as e:
-        raise CheckpointError("-", f"stdin is not a JSON line ({e.msg})") from e
-    if not isinstance(doc, dict) or not isinstance(doc.get("best"), str):
-        raise CheckpointError("-", 'the JSON line on stdin has no "best" entry naming a checkpoint')
-    return doc["best"]

@@ -15,21 +15,39 @@ cost linear in N_d + N_p instead of quadratic in N_d * N_p; the outputs are the 
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
 class _Attention(nn.Module):
-    """Pre-norm residual multi-head attention: x + MHA(LN(x), kv, kv)."""
+    """Pre-norm residual multi-head attention: x + MHA(LN(x), kv, kv).
+
+    Written out rather than ``nn.MultiheadAttention``: that module's training path works
+    sequence-first and copies every input and output between layouts, which here cost a
+    fifth of a training step. One fused projection for q, k and v (q only when ``kv`` is
+    given), then ``scaled_dot_product_attention`` on (B, heads, L, E/heads).
+    """
 
     def __init__(self, dim: int, heads: int, dropout: float) -> None:
         super().__init__()
+        assert dim % heads == 0, (dim, heads)
         self.norm = nn.LayerNorm(dim)
-        self.attn = nn.MultiheadAttention(dim, heads, dropout=dropout, batch_first=True)
+        self.heads = heads
+        self.dropout = dropout
+        self.qkv = nn.Linear(dim, 3 * dim)
+        self.out = nn.Linear(dim, dim)
 
     def forward(self, x: torch.Tensor, kv: torch.Tensor | None = None) -> torch.Tensor:
-        q = self.norm(x)
-        kv = q if kv is None else kv
-        return x + self.attn(q, kv, kv, need_weights=False)[0]
+        b, n, e = x.shape
+        h = self.heads
+        if kv is None:
+            q, k, v = self.qkv(self.norm(x)).view(b, n, 3, h, e // h).permute(2, 0, 3, 1, 4)
+        else:
+            w, bias = self.qkv.weight, self.qkv.bias
+            q = F.linear(self.norm(x), w[:e], bias[:e]).view(b, n, h, e // h).transpose(1, 2)
+            k, v = F.linear(kv, w[e:], bias[e:]).view(b, kv.shape[1], 2, h, e // h).permute(2, 0, 3, 1, 4)
+        y = F.scaled_dot_product_attention(q, k, v, dropout_p=self.dropout if self.training else 0.0)
+        return x + self.out(y.transpose(1, 2).reshape(b, n, e))
 
 
 class _MLP(nn.Module):

@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from php_cli.dataset.config_io import ConfigError
 from php_cli.dataset.format import DatasetError
 from php_cli.label.config import LabelConfig
 from php_cli.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -69,7 +70,7 @@ class TrainConfig:
     val_frames: int = 0  # validation frames (0: all of --val)
     amp: bool = True  # bfloat16 autocast on CUDA (ignored on CPU)
     stop_after: int = 0  # end this process after this many steps, as if interrupted (0: run to the end)
-    model: ModelConfig = field(default_factory=ModelConfig)  # set by --set model.KEY=VALUE over the preset
+    model: ModelConfig = field(default_factory=ModelConfig)  # the preset's, with --set model.KEY=VALUE over it
 
     def validate(self) -> TrainConfig:
         for f in fields(self):
@@ -89,6 +90,10 @@ class TrainConfig:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.log_every < 1 or self.checkpoint_every < 1:
             raise ValueError("log_every and checkpoint_every must be >= 1")
+        try:
+            self.model.validate()
+        except ValueError as e:
+            raise ConfigError(f"model.{str(e).split(' ', 1)[0]}", str(e)) from e
         return self
 
 

@@ -54,6 +54,14 @@ class DriverParams:
     yellow_decel: float = 3.5  # a yellow light is run when stopping for it needs more than this [m/s^2]
     reserve_margin: float = 8.0  # a junction is reserved this far before its comfortable braking point [m]
     room_speed: float = 2.0  # a car past a junction's exit slower than this leaves no room behind it [m/s]
+    sibling_reach: float = 60.0  # a car on a lane branching from ours is checked this far along it [m]
+    sibling_overlap: float = 2.5  # ... and counts as ahead while its centre is this close to our centre line [m]
+
+
+def local_coordinates_near(lane, position: np.ndarray, s_hint: float) -> tuple[float, float]:
+    """(s, lateral) [m] of ``position`` on ``lane``, searched near ``s_hint`` where the lane supports it."""
+    near = getattr(lane, "local_coordinates_near", None)
+    return near(position, s_hint) if near is not None else lane.local_coordinates(position)
 
 
 @dataclass
@@ -110,8 +118,7 @@ class LanePath:
     def update(self, town: Town, position: np.ndarray) -> None:
         """Project the position on the current lane and step onto the next lanes as they end."""
         rec = town.lane(self.lanes[0])
-        near = getattr(rec.lane, "local_coordinates_near", None)
-        s = near(position, self.s)[0] if near is not None else rec.lane.local_coordinates(position)[0]
+        s = local_coordinates_near(rec.lane, position, self.s)[0]
         while s > rec.length and len(self.lanes) > 1:
             s -= rec.length
             self.lanes.pop(0)
@@ -232,16 +239,22 @@ class Driver:
         v = max(me.speed, 0.0)
         best_gap, best_dv = np.inf, 0.0
         town = self.town
-        for k, (lid, off) in enumerate(ahead if ahead is not None else path.ahead(town, horizon)):
+        for lid, off in ahead if ahead is not None else path.ahead(town, horizon):
             if off > horizon:
                 break
-            lanes = [lid, *occ.siblings(lid)] if k > 0 else [lid]
-            for lane in lanes:
+            for lane in (lid, *occ.siblings(lid)):
                 for s_j, hl_j, v_j, obj in occ.on_lane.get(lane, ()):
                     if obj is me:
                         continue
-                    if lane != lid and s_j > 10.0:
-                        continue  # a sibling's car counts only while it overlaps our lane's start
+                    if lane != lid:
+                        # A lane branching from ours (a ramp's diverge, a junction's turn
+                        # connectors) starts on top of it: its cars are in our way until
+                        # they are beside our lane, however gently it bends away.
+                        if not 0.0 <= s_j <= min(self.p.sibling_reach, town.network.lengths[lid]):
+                            continue
+                        s_j, lat = local_coordinates_near(town.lane(lid).lane, obj.position, s_j)
+                        if abs(lat) > self.p.sibling_overlap:
+                            continue
                     gap = off + s_j - hl_j - me.LENGTH / 2
                     if off + s_j <= 0.0 or gap >= best_gap:
                         continue

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from php_cli.world import geometry as geo
 from php_cli.world.grid import grid_town
 from php_cli.world.sim import Episode, EpisodeConfig
 from php_cli.world.towns import get_town
-from php_cli.world.traffic import TrafficConfig, boxes_overlap
+from php_cli.world.traffic import TrafficConfig, boxes_overlap, build_claims, build_occupancy
+
+from .conftest import add_car, empty_episode
 
 
 def test_cars_live_in_a_radius_around_the_ego():
@@ -94,3 +97,31 @@ def test_no_car_spawns_inside_the_stopping_distance_of_a_vehicle_behind_it():
                 assert gap >= need - 0.5, (seed, gap, need)
                 checked += 1
     assert checked >= 3, "some new cars were ahead of a vehicle on its way"
+
+
+@pytest.mark.parametrize(("behind", "ramp_s", "ramp_speed"), [(25.0, 12.0, 2.0), (40.0, 12.0, 0.5)])
+def test_a_car_on_a_diverging_ramp_stays_a_leader_until_it_is_beside_the_main_lane(behind, ramp_s, ramp_speed):
+    # `highway`'s off-ramp lane 66 leaves main lane 36 at the same point, (-3.5, 430), and bends
+    # away gently: its centre is 2 m to the side only after 29 m. A slow ramp car there is in the
+    # way of a main-lane car closing from behind (the NPC crash found on seed 2, episode 200000).
+    town = get_town("highway")
+    main, ramp = 36, 66
+    assert np.allclose(town.lane(ramp).centre[0], town.lane(main).centre[0])
+    before = next(r.id for r in town.lanes if main in r.successors)
+    assert ramp in town.lane(before).successors
+    ep = empty_episode(town)
+    # Both crashed before ramp cars counted beyond 10 m: closing at 14-15.5 m/s from 30-50 m
+    # back needs 2.4-3.1 m/s^2 of braking, within IDM's reach.
+    add_car(ep, [ramp, *town.lane(ramp).successors], ramp_s, ramp_speed)
+    fast = add_car(ep, [before, main, *town.lane(main).successors], town.lane(before).length - behind, 16.0)
+    slowest = 16.0
+    for step in range(100):  # 10 s: the ramp car is well beside the main lane by then
+        cars = ep.traffic.cars
+        occ = build_occupancy(town, cars, [], [], ep.lights.state, ep.reservations)
+        ep.traffic.act(occ, build_claims(town, cars), step * 0.1, fast.position, step)
+        ep.traffic.step(0.1)
+        ep.traffic.detect_crashes(step * 0.1)
+        slowest = min(slowest, fast.speed)
+    assert ep.traffic.crash_events == 0
+    assert slowest < 10.0, "the main-lane car slowed down behind the ramp car"
+    assert fast.path.s > 50.0 or fast.path.lanes[0] != main, "and went on once it was beside"
