@@ -2,7 +2,8 @@
 
 A walker starts at one kerb in the first seconds of the junction's pedestrian phase
 (every vehicle approach is red then) and walks straight to the other kerb; vehicles
-see walkers on their path as leaders and wait for them.
+see walkers on their path as leaders and wait for them, and a walker holds rather than
+step into a vehicle (a car still clearing the junction when the phase starts).
 """
 
 from __future__ import annotations
@@ -16,6 +17,22 @@ from php_cli.world.scene import AGENT_OBSTACLE, AGENT_PEDESTRIAN, AGENT_VEHICLE
 from php_cli.world.town import Crosswalk, Town
 
 START_WINDOW = 3.0  # walkers only step off the kerb in the first seconds of the walk signal [s]
+STEP_LOOK = 0.5  # a walker looks this far ahead of its feet before stepping on [m]
+STEP_CLEARANCE = 0.5  # ... and holds while a vehicle's body is this close to that spot [m]
+
+
+def clearance_to_bodies(point: np.ndarray, vehicles: list) -> float:
+    """Distance [m] from ``point`` (2,) to the nearest vehicle footprint (0 inside one; inf with none)."""
+    if not vehicles:
+        return np.inf
+    xy = np.array([v.position for v in vehicles], float)
+    h = np.array([v.heading for v in vehicles], float)
+    rel = point[None, :] - xy
+    along = np.abs(rel[:, 0] * np.cos(h) + rel[:, 1] * np.sin(h))
+    across = np.abs(-rel[:, 0] * np.sin(h) + rel[:, 1] * np.cos(h))
+    half_l = np.array([v.LENGTH / 2 for v in vehicles])
+    half_w = np.array([v.WIDTH / 2 for v in vehicles])
+    return float(np.min(np.hypot(np.maximum(along - half_l, 0.0), np.maximum(across - half_w, 0.0))))
 
 
 class Pedestrian(RoadObject):
@@ -30,9 +47,13 @@ class Pedestrian(RoadObject):
         self.crosswalk = crosswalk
         self.done = False
 
-    def step(self, dt: float) -> None:
+    def step(self, dt: float, vehicles: list = ()) -> None:
+        """Walk on toward the far kerb, unless that would be into a vehicle (``vehicles`` near it):
+        a walker holds while a car passes, as it would at a kerb, rather than walk into its side."""
         d = self.end - self.position
         dist = float(np.linalg.norm(d))
+        if vehicles and clearance_to_bodies(self.position + d / max(dist, 1e-6) * STEP_LOOK, vehicles) < STEP_CLEARANCE:
+            return
         if dist <= self.speed * dt:
             self.position = self.end.copy()
             self.done = True
@@ -60,7 +81,9 @@ class Pedestrians:
         self._started: dict[int, bool] = {}
         self._mid = np.array([(cw.start + cw.end) / 2 for cw in town.crosswalks], float).reshape(-1, 2)
 
-    def update(self, lights, ego_xy: np.ndarray, dt: float) -> None:
+    def update(self, lights, ego_xy: np.ndarray, dt: float, vehicles: list = ()) -> None:
+        """Start walkers at the crosswalks near the ego whose walk phase begins, and step every
+        walker (``vehicles``: every vehicle of the scene, which walkers do not walk into)."""
         near = np.flatnonzero(np.linalg.norm(self._mid - ego_xy[None], axis=1) < self.radius + 40.0)
         for k in near:
             cw = self.town.crosswalks[k]
@@ -82,5 +105,8 @@ class Pedestrians:
             if not walk:
                 self._started[cw.id] = False
         for w in self.walkers:
-            w.step(dt)
+            near = [
+                v for v in vehicles if abs(v.position[0] - w.position[0]) + abs(v.position[1] - w.position[1]) < 8.0
+            ]
+            w.step(dt, near)
         self.walkers = [w for w in self.walkers if not w.done and np.linalg.norm(w.position - ego_xy) < 200.0]

@@ -100,7 +100,7 @@ class Episode:
         dt = self.cfg.dt
         self.lights.update(self.t)
         if self.walkers:
-            self.walkers.update(self.lights, self.ego.position, dt)
+            self.walkers.update(self.lights, self.ego.position, dt, [*self.traffic.cars, self.ego])
         walkers = self.walkers.walkers if self.walkers else []
         vehicles = [*self.traffic.cars, self.ego]
         self.reservations.update(vehicles, self.t)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from php_cli.world.lights import PED_CLEAR, PED_WALK, LightController, phase_state, walk_state
 from php_cli.world.routes import RoutePlanner
@@ -116,3 +117,29 @@ def test_conflict_maps_belong_to_their_town():
         assert conflicts_of(b).town is b
         del b
         gc.collect()
+
+
+class _Car:
+    LENGTH, WIDTH = 4.6, 1.9
+
+    def __init__(self, xy, heading: float = 0.0) -> None:
+        self.position, self.heading = np.asarray(xy, float), heading
+
+
+def test_a_walker_holds_rather_than_step_into_a_passing_car():
+    # A car at the origin heading +x covers x in [-2.3, 2.3], y in [-0.95, 0.95]. A walker heading
+    # +y looks 0.5 m ahead: from y = -1.6 that spot is 0.15 m from the car's side (under the 0.5 m
+    # clearance), so it holds; from y = -2.2 the spot is 0.75 m away, so it walks on, as it does
+    # beside a car turned 90 degrees (its side then at x = 0.95, the spot 1.05 m from it).
+    from php_cli.world.pedestrians import Pedestrian
+
+    def walk(start, cars):
+        w = Pedestrian(None, np.array(start, float), np.array([start[0], 10.0]), 1.5, None)
+        w.step(0.1, cars)
+        return float(w.position[1] - start[1])
+
+    car = _Car((0.0, 0.0))
+    assert walk((0.0, -1.6), [car]) == 0.0
+    assert walk((0.0, -2.2), [car]) == pytest.approx(0.15)
+    assert walk((0.0, -1.6), []) == pytest.approx(0.15)
+    assert walk((2.0, -1.6), [_Car((0.0, 0.0), np.pi / 2)]) == pytest.approx(0.15)
