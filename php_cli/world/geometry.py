@@ -6,6 +6,8 @@ A polyline is an ``(N, 2)`` float array of vertices.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 Polyline = np.ndarray  # (N, 2) float, [m]
@@ -127,6 +129,23 @@ def footprint(body) -> np.ndarray:
     """Corners (4, 2) of a body's footprint (``position`` [m], ``heading`` [rad], ``LENGTH`` and
     ``WIDTH`` [m]), counter-clockwise from front-left, as :func:`box_corners` gives them."""
     return box_corners(body.position, body.heading, body.LENGTH, body.WIDTH)[0]
+
+
+def bodies_overlap(a, b) -> bool:
+    """Whether two bodies' footprints (see :func:`footprint`) overlap, touching included.
+
+    The separating-axis test of :func:`polygons_overlap` written out for two rectangles in
+    scalar math (the four axes are the bodies' own), for the pair checks run every step.
+    """
+    dx, dy = float(b.position[0] - a.position[0]), float(b.position[1] - a.position[1])
+    ca, sa, cb, sb = math.cos(a.heading), math.sin(a.heading), math.cos(b.heading), math.sin(b.heading)
+    la, wa, lb, wb = a.LENGTH / 2, a.WIDTH / 2, b.LENGTH / 2, b.WIDTH / 2
+    for ux, uy in ((ca, sa), (-sa, ca), (cb, sb), (-sb, cb)):
+        ra = la * abs(ca * ux + sa * uy) + wa * abs(-sa * ux + ca * uy)
+        rb = lb * abs(cb * ux + sb * uy) + wb * abs(-sb * ux + cb * uy)
+        if abs(dx * ux + dy * uy) > ra + rb:
+            return False
+    return True
 
 
 def polygons_overlap(pa: np.ndarray, pb: np.ndarray) -> bool:

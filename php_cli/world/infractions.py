@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from php_cli.world import geometry as geo
-from php_cli.world.geometry import footprint, polygons_overlap
+from php_cli.world.geometry import bodies_overlap
 from php_cli.world.pedestrians import body_kind
 from php_cli.world.routes import Route
 from php_cli.world.scene import SIGNAL_RED
@@ -88,7 +88,6 @@ class InfractionMonitor:
     def check_collisions(self, ego, others: list, t: float) -> list[str]:
         """Kinds the ego hit this step (each actor once per ``REPEAT_WINDOW``)."""
         hits = []
-        mine = footprint(ego)
         for o in others:
             if (
                 math.hypot(o.position[0] - ego.position[0], o.position[1] - ego.position[1])
@@ -97,7 +96,7 @@ class InfractionMonitor:
                 continue
             if not getattr(o, "collidable", True):
                 continue
-            if not polygons_overlap(mine, footprint(o)):
+            if not bodies_overlap(ego, o):
                 continue
             key = id(o)
             if key in self._last_hit and t - self._last_hit[key] < REPEAT_WINDOW:

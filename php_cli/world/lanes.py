@@ -8,6 +8,7 @@ labeller, the renderer and the traffic all use those, vectorised).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,6 +43,8 @@ class PolylineLane(AbstractLane):
         self._cum = geo.cumulative_length(self.centre)
         self.length = float(self._cum[-1])
         self._heading = geo.headings(self.centre)
+        self._seg = np.diff(self.centre, axis=0)  # segment vectors (S, 2), for local_coordinates_near
+        self._seg_len2 = np.maximum(np.einsum("ij,ij->i", self._seg, self._seg), 1e-12)
         self.width = width
         self.line_types = list(line_types or (LineType.NONE, LineType.NONE))
         self.forbidden = forbidden
@@ -96,11 +99,18 @@ class PolylineLane(AbstractLane):
         last = len(self._cum) - 1
         i0 = max(int(np.searchsorted(self._cum, s_hint - back)) - 1, 0)
         i1 = min(int(np.searchsorted(self._cum, s_hint + ahead)) + 1, last)
-        s, lat = geo.project(self.centre[i0 : i1 + 1], np.asarray(position, dtype=float)[None, :2])
-        s0 = float(self._cum[i0] + s[0])
+        # geo.project for one point, on the lane's own segment vectors and arc lengths.
+        d, len2 = self._seg[i0:i1], self._seg_len2[i0:i1]
+        rel = np.asarray(position, dtype=float)[:2] - self.centre[i0:i1]  # (S, 2)
+        t = np.clip((rel[:, 0] * d[:, 0] + rel[:, 1] * d[:, 1]) / len2, 0.0, 1.0)
+        off = rel - t[:, None] * d
+        dist2 = off[:, 0] * off[:, 0] + off[:, 1] * off[:, 1]
+        k = int(np.argmin(dist2))
+        s0 = float(self._cum[i0 + k] + t[k] * math.sqrt(len2[k]))
         if (i0 == 0 and s0 <= 1e-9) or (i1 == last and s0 >= self.length - 1e-9):
             return self.local_coordinates(position)  # past an end: extrapolate straight
-        return s0, float(lat[0])
+        cross = d[k, 0] * rel[k, 1] - d[k, 1] * rel[k, 0]
+        return s0, math.copysign(math.sqrt(dist2[k]), cross) if cross else 0.0
 
     def to_config(self) -> dict:
         return {"centre": self.centre.tolist(), "width": self.width, "speed_limit": self.speed_limit}

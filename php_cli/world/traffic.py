@@ -18,7 +18,7 @@ from highway_env.vehicle.kinematics import Vehicle
 
 from php_cli.world import geometry as geo
 from php_cli.world.driver import DriverParams, LanePath, Occupancy
-from php_cli.world.geometry import footprint, polygons_overlap
+from php_cli.world.geometry import bodies_overlap
 from php_cli.world.reservations import Reservations
 from php_cli.world.scene import SIGNAL_RED, SIGNAL_YELLOW
 from php_cli.world.town import Town
@@ -284,7 +284,7 @@ class Traffic:
 
 def boxes_overlap(a, b) -> bool:
     """Whether two bodies' footprints overlap."""
-    return polygons_overlap(footprint(a), footprint(b))
+    return bodies_overlap(a, b)
 
 
 def build_occupancy(

@@ -125,3 +125,29 @@ def test_a_car_on_a_diverging_ramp_stays_a_leader_until_it_is_beside_the_main_la
     assert ep.traffic.crash_events == 0
     assert slowest < 10.0, "the main-lane car slowed down behind the ramp car"
     assert fast.path.s > 50.0 or fast.path.lanes[0] != main, "and went on once it was beside"
+
+
+class _Box:
+    def __init__(self, x: float, y: float, heading: float, length: float = 4.6, width: float = 1.9) -> None:
+        self.position, self.heading, self.LENGTH, self.WIDTH = np.array([x, y]), heading, length, width
+
+
+def test_bodies_overlap_is_the_separating_axis_test_of_the_two_footprints():
+    # By hand, 4.6 x 1.9 m cars: side by side they touch at 1.9 m between centres and are apart
+    # at 1.95; nose to tail at 4.6 and 4.65; a car turned 90 degrees in front touches at
+    # 2.3 + 0.95 = 3.25 m and is apart at 3.3 m.
+    a = _Box(0.0, 0.0, 0.0)
+    assert geo.bodies_overlap(a, _Box(0.0, 1.9, 0.0)) and not geo.bodies_overlap(a, _Box(0.0, 1.95, 0.0))
+    assert geo.bodies_overlap(a, _Box(4.6, 0.0, 0.0)) and not geo.bodies_overlap(a, _Box(4.65, 0.0, 0.0))
+    assert geo.bodies_overlap(a, _Box(3.25, 0.0, np.pi / 2)) and not geo.bodies_overlap(a, _Box(3.3, 0.0, np.pi / 2))
+    # Corner first: turned by -atan(0.95 / 2.3), a car's rear-right corner points straight at the
+    # first car along -x, the half diagonal hypot(2.3, 0.95) from its centre; 0.1 m inside the
+    # first car's front (x = 2.3) they overlap, 0.1 m short of it they do not.
+    diag, turn = float(np.hypot(2.3, 0.95)), -float(np.arctan2(0.95, 2.3))
+    assert geo.bodies_overlap(a, _Box(2.3 + diag - 0.1, 0.0, turn))
+    assert not geo.bodies_overlap(a, _Box(2.3 + diag + 0.1, 0.0, turn))
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        b = _Box(*rng.uniform(-5, 5, 2), rng.uniform(-4, 4), rng.uniform(0.4, 5), rng.uniform(0.4, 2.5))
+        c = _Box(0.0, 0.0, rng.uniform(-4, 4), rng.uniform(0.4, 5), rng.uniform(0.4, 2.5))
+        assert geo.bodies_overlap(b, c) == geo.polygons_overlap(geo.footprint(b), geo.footprint(c))
