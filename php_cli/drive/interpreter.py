@@ -9,28 +9,40 @@ the ego frame (x forward, y left, [m]). Output is a :class:`Trajectory` in the s
   plan = 1 and the lane is valid; its midpoint is a Path point (Eq. 9). It is *occupied*
   when either end has occ = 0 (occ = 1 means free, the paper's convention).
 - **Path** (Eq. 9). The midpoints are chained from the ego forward: each next point is
-  the nearest one ahead of the last (ahead along the direction the chain is going, with
-  lateral offset counted ``lateral_weight`` times), so a turning path is ordered along
-  the turn, not by x. The chain is smoothed (Gaussian along its length, ends kept by odd
-  reflection), resampled every ``spacing`` m, and starts at the foot of the ego on it.
+  the nearest one ahead of the last, ahead along the bisector of the two sections' lane
+  directions (a section's direction is normal to its left-right segment; the ego's
+  heading stands for the first), with lateral offset counted ``lateral_weight`` times.
+  On a circular arc the bisector is the chord's direction, so a turn is ordered along
+  the turn, not by x, and a ring's sections 12 m apart still link. The chain is joined
+  by cubic Hermite curves along those directions, smoothed (Gaussian along its length,
+  ends kept by odd reflection), resampled every ``spacing`` m, and starts at the foot of
+  the ego on it. When the target point is the route's end (nearer than
+  ``destination_radius``; the scene gives it only within 10 m of the end) and lies
+  beyond the chain, it ends the chain: the plan stops at the last section before the end.
 - **DLF** (Eq. 10). Only dir = 1 lanes count. Stop when a planned section is occupied
   within the stopping horizon ``v^2 / (2 a_comfort) + horizon_margin`` ahead of the
-  front bumper, or when the chain has one point or none. The obstacle's rear lies
+  front bumper, or when the chain has one point or none (the front stops at the one
+  point, the car braking to it on the lane's speed). The obstacle's rear lies
   somewhere between the last free planned section and the first occupied one, so the
   car stops ``standoff`` before that free section (the nearer, safe end).
   ``dlf=False`` is the paper's Eq. 10 as written, Table IV row C: any planned section
   occupied, whatever its lane's direction and however far, stops the car.
 - **Lights.** A red light, or a yellow the car can stop for braking at most
-  ``yellow_decel``, stops it before the line: where the path enters an int = 1 lane (the
-  last planned section before the first junction one). Once the front is past the line
-  the car goes on. This is not part of DLF and applies with ``dlf=False`` too.
+  ``yellow_decel``, stops it ``line_standoff`` before the line: the first section of the
+  first junction (int = 1) lane that starts ahead on the path with an approach lane's
+  section on it (:func:`stop_line`). Once the front is past the line the car goes on.
+  This is not part of DLF and applies with ``dlf=False`` too.
 - **Speed.** The predicted speed (the lane's limit) times ``speed_factor``, lowered where
   the path curves so that the lateral acceleration stays under ``a_lat`` and braked
   down to that ahead of a curve at ``a_comfort``: a profile along the path, whose value at
   the ego is ``Trajectory.speed``.
 
+- **Lane changes** (with DLF). The chain's first lane change waits at its start while the
+  target lane has an occupied section from ``change_gap_behind`` behind the ego to the
+  change's end (:func:`lane_change_blocked`): a car beside the ego is on no planned section.
+
 Stop reasons: ``""`` (no stop), ``"occupied"``, ``"short_path"``, ``"red_light"``,
-``"yellow_light"``; of several, the one that stops the car first.
+``"yellow_light"``, ``"lane_change"``; of several, the one that stops the car first.
 """
 
 from __future__ import annotations
@@ -49,7 +61,7 @@ from php_cli.world.scene import SIGNAL_RED, SIGNAL_YELLOW
 class InterpreterConfig:
     spacing: float = 1.0  # path resampling step [m]
     smoothing: float = 2.0  # Gaussian smoothing of the chained midpoints, standard deviation along the path [m]
-    max_link: float = 14.0  # the chain's next point lies within this (lateral offsets weighted) of the last [m]
+    max_link: float = 16.0  # the chain's next point lies within this (lateral offsets weighted) of the last [m]
     lateral_weight: float = 2.0  # the chain's link length counts lateral offset this many times
     min_step: float = 0.5  # the chain's next point lies at least this far ahead of the last [m]
     start_behind: float = 1.0  # the chain's first point may lie this far behind the ego's centre [m]
@@ -58,13 +70,17 @@ class InterpreterConfig:
     ego_front: float = 2.4  # ego centre to front bumper (EgoVehicle.LENGTH / 2) [m]
     standoff: float = 1.5  # gap kept between the front bumper and an occupied section [m]
     line_standoff: float = 0.5  # gap kept between the front bumper and a stop line [m]
+    line_tolerance: float = 1.5  # a junction lane's first section is a line with an approach section this near [m]
     yellow_decel: float = 4.0  # a yellow stops the car when it can stop before the line braking at most this [m/s^2]
+    change_offset: float = 1.5  # a chain link this far across its lane's direction is a lane change [m]
+    change_gap_behind: float = 10.0  # a lane change waits for the target lane free from this behind the ego on [m]
     occupancy_lateral: float = 2.5  # planned sections off the chain count for occupancy within this of the path [m]
     speed_factor: float = 0.9  # target speed / predicted speed limit
     a_lat: float = 2.5  # lateral acceleration allowed in curves [m/s^2]
     min_curve_speed: float = 2.0  # curves never lower the target below this [m/s]
     curvature_window: float = 3.0  # curvature is measured as the heading change over this [m]
-    fallback_length: float = 10.0  # straight path ahead given when there is none (the car stops on it) [m]
+    fallback_length: float = 10.0  # straight path given when there is none (the car stops on it) [m]
+    destination_radius: float = 8.0  # a target point this near is the route's end (others lie >= 10 m ahead) [m]
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -84,9 +100,13 @@ class Trajectory:
 
 @dataclass
 class _Sections:
-    """Planned sections of a frame (internal): midpoints (n, 2) [m], their lane's int/dir, occupied."""
+    """Planned sections of a frame (internal): midpoints (n, 2) [m], unit lane directions (n, 2), their
+    double-edge and index along it, their lane's int/dir, occupied."""
 
     mid: np.ndarray
+    tangent: np.ndarray
+    lane: np.ndarray
+    k: np.ndarray
     int: np.ndarray
     dir: np.ndarray
     occupied: np.ndarray
@@ -101,19 +121,35 @@ def planned_sections(label: DoubleEdgeLabel) -> _Sections:
     left = label.points[lane, k].astype(float)
     right = label.points[lane, nh + k].astype(float)
     occupied = (label.occ[lane, k] == 0) | (label.occ[lane, nh + k] == 0)
+    # The lane runs along the section's normal: left minus right turned by -90 degrees.
+    across = left - right
+    tangent = np.stack([across[:, 1], -across[:, 0]], axis=-1)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
     return _Sections(
-        mid=(left + right) / 2, int=label.int[lane] == 1, dir=label.dir[lane] == 1, occupied=np.asarray(occupied, bool)
+        mid=(left + right) / 2,
+        tangent=tangent.reshape(-1, 2),
+        lane=lane,
+        k=k,
+        int=label.int[lane] == 1,
+        dir=label.dir[lane] == 1,
+        occupied=np.asarray(occupied, bool),
     )
 
 
-def chain(points: np.ndarray, cfg: InterpreterConfig) -> np.ndarray:
+def chain(points: np.ndarray, tangents: np.ndarray, cfg: InterpreterConfig) -> np.ndarray:
     """Indices of ``points`` (n, 2) [m] in driving order from the ego at (0, 0) heading +x.
 
-    Each next point is the nearest one at least ``min_step`` ahead of the last along the
-    chain's current direction (the first one: at most ``start_behind`` behind the ego), with lateral offsets weighted ``lateral_weight`` times and
-    within ``max_link``; points never picked (behind, duplicates, strays) are left out.
+    ``tangents`` (n, 2) are the unit lane directions at the points. A link from the last
+    point to a candidate is measured along the bisector of their two directions (the
+    ego's heading for the first link): on a circular arc that is the chord's own
+    direction, so a curve's sections, however far apart, link with no lateral offset.
+    Each next point is the nearest one at least ``min_step`` ahead of the last along that
+    bisector (the first one: at most ``start_behind`` behind the ego), with lateral offsets
+    weighted ``lateral_weight`` times and within ``max_link``, its direction within 90
+    degrees of the last one's; points never picked (behind, duplicates, strays) are left out.
     """
     pts = np.asarray(points, float).tolist()  # a few dozen points: plain floats beat numpy calls here
+    tan = np.asarray(tangents, float).tolist()
     free = list(range(len(pts)))
     order: list[int] = []
     cx = cy = 0.0
@@ -123,23 +159,43 @@ def chain(points: np.ndarray, cfg: InterpreterConfig) -> np.ndarray:
         least = cfg.min_step if order else -cfg.start_behind
         best, best_cost = -1, cfg.max_link
         for j in free:
+            tx, ty = tan[j]
+            if tx * hx + ty * hy <= 0.0:
+                continue
+            bx, by = hx + tx, hy + ty
+            nb = math.hypot(bx, by)
+            bx, by = bx / nb, by / nb
             dx, dy = pts[j][0] - cx, pts[j][1] - cy
-            fwd = dx * hx + dy * hy
+            fwd = dx * bx + dy * by
             if fwd < least:
                 continue
-            cost = math.hypot(fwd, lw * (dy * hx - dx * hy))
+            cost = math.hypot(fwd, lw * (dy * bx - dx * by))
             if cost <= best_cost and (best < 0 or cost < best_cost):
                 best, best_cost = j, cost
         if best < 0:
             break
         free.remove(best)
-        dx, dy = pts[best][0] - cx, pts[best][1] - cy
-        if order:  # the first link starts at the ego, whose heading is the chain's first direction
-            d = math.hypot(dx, dy)
-            hx, hy = dx / d, dy / d
         cx, cy = pts[best]
+        hx, hy = tan[best]
         order.append(best)
     return np.array(order, dtype=int)
+
+
+def hermite(points: np.ndarray, tangents: np.ndarray, step: float) -> np.ndarray:
+    """The polyline through ``points`` (n, 2) [m] along cubic Hermite curves that leave and reach each
+    point along its ``tangents`` (n, 2, unit), points every ``step`` m or closer.
+
+    Each link's tangents are scaled by its chord, which follows a circular arc closely: sections
+    12 m apart on a 15 m ring give a path on the ring, where the chords would cut 1.2 m inside.
+    """
+    p0, p1 = points[:-1], points[1:]
+    chord = np.linalg.norm(p1 - p0, axis=1, keepdims=True)  # (n-1, 1)
+    m0, m1 = tangents[:-1] * chord, tangents[1:] * chord
+    k = max(2, int(math.ceil(float(chord.max()) / step)) + 1) if len(chord) else 2
+    t = np.linspace(0.0, 1.0, k)[:-1, None, None]  # (k-1, 1, 1): each link's own end is the next one's start
+    h00, h10, h01, h11 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t, -2 * t**3 + 3 * t**2, t**3 - t**2
+    curve = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1  # (k-1, n-1, 2)
+    return np.vstack([curve.transpose(1, 0, 2).reshape(-1, 2), points[-1:]])
 
 
 def smooth(points: np.ndarray, cfg: InterpreterConfig) -> np.ndarray:
@@ -228,18 +284,13 @@ def interpret(
     """
     cfg = config or InterpreterConfig()
     sec = planned_sections(label)
-    order = chain(sec.mid, cfg)
+    order = chain(sec.mid, sec.tangent, cfg)
+    points, tangents = with_destination(sec.mid[order], sec.tangent[order], label.target_point, cfg)
     limit = float(label.speed) * cfg.speed_factor
-    if len(order) <= 1:
-        path = np.zeros((int(cfg.fallback_length / cfg.spacing) + 1, 2))
-        path[:, 0] = np.arange(len(path)) * cfg.spacing
-        stop_at = 0.0
-        if len(order) == 1:
-            # Up to the one planned point (Eq. 10's length-1 path), never beyond it.
-            stop_at = max(0.0, float(sec.mid[order[0]] @ np.array([1.0, 0.0])) - cfg.ego_front)
-        return Trajectory(path, 0.0, True, "short_path", stop_at, np.zeros(len(path)))
+    if len(points) <= 1:
+        return _short_path(points, limit, cfg)
 
-    path = from_ego(smooth(sec.mid[order], cfg), cfg)
+    path = from_ego(smooth(hermite(points, tangents, cfg.spacing / 2), cfg), cfg)
     profile = speed_profile(path, limit, cfg)
     stops: list[tuple[float, str]] = []
 
@@ -256,21 +307,125 @@ def interpret(
         if not dlf or rear - cfg.ego_front <= stopping_horizon(ego_speed, cfg):
             stops.append((max(0.0, rear - cfg.ego_front - cfg.standoff), "occupied"))
 
-    # Lights: the line is the last planned section before the chain's first junction section.
+    # Lane changes (with DLF): the target lane beside the ego must be free before the path leaves its lane.
+    if dlf:
+        change = lane_change_blocked(label, path, sec, order, cfg)
+        if change is not None:
+            stops.append((change, "lane_change"))
+
+    # Lights: stop before the line where the path enters a junction, until the front is past it.
     if label.signal in (SIGNAL_RED, SIGNAL_YELLOW):
-        s_chain = s[order]
-        is_int = sec.int[order]
-        enter = np.flatnonzero(is_int[1:] & ~is_int[:-1])
-        if len(enter):
-            line = float(s_chain[enter[0]])
+        line = stop_line(s, lat <= cfg.occupancy_lateral, sec, cfg)
+        if line is not None and line - cfg.ego_front > 0:
             room = line - cfg.ego_front - cfg.line_standoff
-            if line - cfg.ego_front > 0:
-                if label.signal == SIGNAL_RED:
-                    stops.append((max(0.0, room), "red_light"))
-                elif room > 0 and ego_speed**2 / (2 * room) <= cfg.yellow_decel:
-                    stops.append((room, "yellow_light"))
+            if label.signal == SIGNAL_RED:
+                stops.append((max(0.0, room), "red_light"))
+            elif room > 0 and ego_speed**2 / (2 * room) <= cfg.yellow_decel:
+                stops.append((room, "yellow_light"))
 
     if not stops:
         return Trajectory(path, float(profile[0]), False, "", math.inf, profile)
     stop_at, reason = min(stops)
     return Trajectory(path, float(profile[0]), True, reason, stop_at, profile)
+
+
+def with_destination(
+    points: np.ndarray, tangents: np.ndarray, target: np.ndarray, cfg: InterpreterConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """The chained points (n, 2) [m] and their directions, with the target point (2,) [m] after them when
+    it is the route's end and continues them: ahead of the ego, beyond the last point along its
+    direction and within ``max_link`` of it.
+
+    The scene's target point is the next route waypoint at least 10 m ahead along the route, except
+    the last one, the route's end; so a target within ``destination_radius`` is the destination. The
+    plan ends there, and the last planned section lies up to a section spacing (6.7 m) before it:
+    without the target the car would stop short of the end (Eq. 10's one-point path) and not complete
+    the route.
+    """
+    target = np.asarray(target, float).reshape(2)
+    if not (np.all(np.isfinite(target)) and target[0] > 0 and np.hypot(*target) <= cfg.destination_radius):
+        return points, tangents
+    last, heading = (points[-1], tangents[-1]) if len(points) else (np.zeros(2), np.array([1.0, 0.0]))
+    link = float(np.linalg.norm(target - last))
+    if float((target - last) @ heading) < cfg.min_step or link > cfg.max_link:
+        return points, tangents
+    chord = (target - last) / link
+    return np.vstack([points, target]), np.vstack([tangents, chord])
+
+
+def _short_path(points: np.ndarray, limit: float, cfg: InterpreterConfig) -> Trajectory:
+    """Eq. 10's stop on a path of one point or none: a straight path towards the point (ahead, else
+    along the ego's heading), the front stopping at the point (at once when there is none).
+
+    The speed profile is the lane's, so the MPC brakes comfortably to a stop point ahead rather than
+    standing still short of it; with no point the stop is at the ego and the car brakes at once.
+    """
+    heading = np.array([1.0, 0.0])
+    stop_at = 0.0
+    if len(points):
+        p = points[0]
+        dist = float(np.hypot(*p))
+        if p[0] > 0 and dist > 1e-6:
+            heading = p / dist
+            stop_at = max(0.0, dist - cfg.ego_front)
+    path = np.arange(int(cfg.fallback_length / cfg.spacing) + 1)[:, None] * cfg.spacing * heading
+    profile = np.full(len(path), max(limit, 0.0))
+    return Trajectory(path, float(profile[0]), True, "short_path", stop_at, profile)
+
+
+def stop_line(s: np.ndarray, near: np.ndarray, sec: _Sections, cfg: InterpreterConfig) -> float | None:
+    """Arc length along the path [m] of the next line where it enters a junction, or None.
+
+    :param s: arc length of every planned section (negative behind the path's start) [m]
+    :param near: the sections within ``occupancy_lateral`` of the path
+
+    A junction (int = 1) lane is entered at its first section when that one is planned (the lane
+    starts ahead of the ego) and a non-junction lane's planned section lies within
+    ``line_tolerance`` of it: the approach lane's last section and the junction lane's first both
+    lie on the line. The chain alone cannot place the line, since it keeps only one of those two
+    duplicates, either one. A junction lane the ego is already in has its first section behind,
+    unplanned, and a junction lane after another one (inside a junction) has no approach lane there.
+    """
+    road = s[near & ~sec.int]
+    if not len(road):
+        return None
+    lines = [
+        float(s[i])
+        for i in np.flatnonzero(near & sec.int & (sec.k == 0))
+        if np.abs(road - s[i]).min() <= cfg.line_tolerance
+    ]
+    return min(lines) if lines else None
+
+
+def lane_change_blocked(
+    label: DoubleEdgeLabel, path: np.ndarray, sec: _Sections, order: np.ndarray, cfg: InterpreterConfig
+) -> float | None:
+    """Where the ego's centre must wait [m along the path] when the chain's first lane change is not
+    free yet; None when there is none or it is free.
+
+    A lane change is a link between sections of two double-edges more than ``change_offset``
+    apart across the first one's direction. Occupancy (Eq. 10) sees only what lies on the path,
+    and the path reaches the target lane ahead of a car driving beside the ego there: the car
+    would be cut off from its side. So any occupied section of the target lane, planned or not,
+    from ``change_gap_behind`` behind the ego to the link's end holds the car in its lane at the
+    link's start (where the path leaves the lane) until that stretch is free. Once the ego is past
+    the link's start the chain no longer holds it and the change goes on.
+    """
+    if len(order) < 2:
+        return None
+    pts, tan, lane = sec.mid[order], sec.tangent[order], sec.lane[order]
+    d = pts[1:] - pts[:-1]
+    across = np.abs(tan[:-1, 0] * d[:, 1] - tan[:-1, 1] * d[:, 0])
+    links = np.flatnonzero((lane[1:] != lane[:-1]) & (across > cfg.change_offset))
+    if not len(links):
+        return None
+    i = int(links[0])
+    (s_start, s_end), _ = along(path, pts[i : i + 2])
+    nh = label.points.shape[1] // 2
+    target = int(lane[i + 1])
+    mids = (label.points[target, :nh] + label.points[target, nh:]).astype(float) / 2
+    occupied = (label.occ[target, :nh] == 0) | (label.occ[target, nh:] == 0)
+    s_t, _ = along(path, mids)
+    if not np.any(occupied & (s_t >= -cfg.change_gap_behind) & (s_t <= s_end)):
+        return None
+    return max(0.0, float(s_start))

@@ -32,10 +32,11 @@ import numpy as np
 from php_cli.dataset.config_io import ConfigError, config_from_dict
 from php_cli.evaluate import scoring
 from php_cli.evaluate.suites import RouteEntry, Suite
+from php_cli.world.geometry import bodies_overlap
 from php_cli.world.infractions import collision_kind
 from php_cli.world.sim import Episode, EpisodeConfig
 from php_cli.world.towns import get_town
-from php_cli.world.traffic import TrafficConfig, footprint, polygons_overlap
+from php_cli.world.traffic import TrafficConfig
 
 RUN_FORMAT = "php-eval-run"
 ROUTE_FORMAT = "php-eval-route"
@@ -117,10 +118,8 @@ class InfractionLog:
     def _actor(self, kind: str) -> str | None:
         """Label of the ``kind`` body overlapping the ego (the nearest, if several)."""
         ego = self.ep.ego
-        mine = footprint(ego)
         walkers = self.ep.walkers.walkers if self.ep.walkers else []
-        hit = [o for o in [*self.ep.traffic.cars, *walkers]
-               if collision_kind(o) == kind and polygons_overlap(mine, footprint(o))]  # fmt: skip
+        hit = [o for o in [*self.ep.traffic.cars, *walkers] if collision_kind(o) == kind and bodies_overlap(ego, o)]
         if not hit:
             return None
         body = min(hit, key=lambda o: float(np.linalg.norm(o.position - ego.position)))

@@ -27,8 +27,9 @@ def make_label(lanes: list[dict], speed: float = 10.0, signal: int = 0) -> Doubl
     (0/1), ``plan`` and ``occ`` (NH section values, or one value for all)."""
     lab = DoubleEdgeLabel.empty(LabelConfig())
     for i, ln in enumerate(lanes):
-        centre = geo.resample(np.asarray(ln["centre"], float), NH)
-        h = geo.headings(centre)
+        line = np.asarray(ln["centre"], float)
+        centre = geo.resample(line, NH)
+        h = geo.interpolate_heading(line, np.linspace(0.0, geo.cumulative_length(line)[-1], NH))  # the lane's own
         normal = np.stack([-np.sin(h), np.cos(h)], -1) * ln.get("width", 3.5) / 2
         lab.points[i, :NH] = centre + normal
         lab.points[i, NH:] = centre - normal

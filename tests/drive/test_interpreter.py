@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from php_cli.drive.interpreter import InterpreterConfig, interpret
+from php_cli.world import geometry as geo
 from php_cli.world.scene import SIGNAL_GREEN, SIGNAL_RED, SIGNAL_YELLOW
 from tests.drive.helpers import NH, arc, make_label, sections_x, straight
 
@@ -156,3 +157,119 @@ def test_the_stopping_horizon_has_its_units():
 
     cfg = InterpreterConfig(a_comfort=2.0, horizon_margin=3.0)
     assert stopping_horizon(8.0, cfg) == pytest.approx(64 / 4 + 3)
+
+
+def _junction_at(line: float, approach_from: float = -20.0, junction_first: bool = True) -> object:
+    """A red light at a line ``line`` m ahead of the ego's centre: an approach lane from ``approach_from``
+    to the line (planned from the ego on) and a 20 m junction lane from it. ``junction_first`` puts
+    the junction lane in the label's first slot, so that of the two sections on the line (the
+    approach's last, the junction's first, duplicates of each other) the chain keeps the junction's."""
+    approach = {
+        "centre": straight(0.0, approach_from, line),
+        "plan": (np.linspace(approach_from, line, NH) >= 0).astype(np.uint8),
+    }
+    junction = {"centre": straight(0.0, line, line + 20.0), "int": 1}
+    return make_label([junction, approach] if junction_first else [approach, junction], signal=SIGNAL_RED)
+
+
+@pytest.mark.parametrize("junction_first", [True, False])
+def test_a_red_light_stops_at_the_line_whichever_duplicate_section_the_chain_keeps(junction_first):
+    # Line 12 m ahead of the front (14.4 m ahead of the centre): the centre stops 14.4 - 2.4 - 0.5 = 11.5 m on.
+    # Placing the line at the approach section before the chain's first junction one put it at
+    # x = 10.58 (approach sections every 34.4 / 9 = 3.82 m) when the chain kept the junction's duplicate.
+    traj = interpret(_junction_at(14.4, junction_first=junction_first), 10.0)
+    assert traj.stop and traj.reason == "red_light"
+    assert traj.stop_distance == pytest.approx(14.4 - 2.4 - 0.5, abs=1e-6)
+
+
+def test_a_red_light_stops_when_the_line_is_the_first_planned_section():
+    # Approach sections every 54 / 9 = 6 m from x = -50: the one before the line lies at x = -2, more than
+    # start_behind (1 m) behind the ego, so the chain starts on the line, on the junction's duplicate.
+    # The line 4 m ahead, the front 1.6 m before it: stop 4 - 2.4 - 0.5 = 1.1 m on. Before, no stop at all.
+    traj = interpret(_junction_at(4.0, approach_from=-50.0), 5.0)
+    assert traj.reason == "red_light"
+    assert traj.stop_distance == pytest.approx(1.1, abs=1e-6)
+
+
+def test_a_red_light_for_the_next_junction_does_not_stop_the_car_inside_this_one():
+    # The ego in a junction lane from x = -10 to 3 (sections every 13 / 9 = 1.44 m, its first behind the
+    # ego, so not planned), its exit lane from x = 3: the exit is no line, whatever the signal says.
+    x = np.linspace(-10.0, 3.0, NH)
+    label = make_label(
+        [
+            {"centre": straight(0.0, -10.0, 3.0), "int": 1, "plan": (x >= 0).astype(np.uint8)},
+            {"centre": straight(0.0, 3.0, 40.0)},
+        ],
+        signal=SIGNAL_RED,
+    )
+    assert not interpret(label, 8.0).stop
+
+
+def test_sections_far_apart_on_a_ring_chain_along_it():
+    # A 15 m ring lane whose 10 sections lie 12 m apart (108 m of lane over 412 degrees; the first 6 planned,
+    # 229 degrees). Each chord turns 46 degrees from the last: measured along the last link the next
+    # section lay 8.3 m ahead and 8.6 m aside, a cost of hypot(8.3, 2 * 8.6) = 19 m over the 14 m link,
+    # and the chain stopped at its first point (a short_path stop). Along the bisector of the two
+    # sections' directions the chord has no lateral offset.
+    radius = 15.0
+    plan = (np.arange(NH) < 6).astype(np.uint8)
+    traj = interpret(make_label([{"centre": arc(radius, np.rad2deg(108.0 / radius)), "plan": plan}]), 5.0)
+    assert not traj.stop
+    length = geo.cumulative_length(traj.path)[-1]
+    assert length == pytest.approx(60.0, abs=1.0)  # along the ring to the last planned section at 60 m of arc
+    # On the ring, not on its chords (which cut 15 (1 - cos 23 deg) = 1.2 m inside it).
+    np.testing.assert_allclose(np.hypot(traj.path[:, 0], traj.path[:, 1] - radius), radius, atol=0.35)
+
+
+def test_the_route_end_beyond_the_last_planned_section_is_driven_to():
+    # The route ends at x = 6 on a lane with sections every 6.67 m: only the one at x = 0 is planned.
+    # Eq. 10's one-point path stopped the car there, 6 m short of the end (a route completes 3 m before
+    # it). The target point, 6 m ahead, is the route's end (others lie 10 m ahead or more): the path
+    # goes on to it.
+    label = make_label([{"centre": straight(0.0), "plan": (np.abs(sections_x()) < 1e-6).astype(np.uint8)}])
+    label.target_point = np.array([6.0, 0.0], np.float32)
+    traj = interpret(label, 5.0)
+    assert not traj.stop
+    np.testing.assert_allclose(traj.path[-1], [6.0, 0.0], atol=1e-6)
+    label.target_point = np.array([30.0, 0.0], np.float32)  # a waypoint on the way: Eq. 10 stops as before
+    assert interpret(label, 5.0).reason == "short_path"
+
+
+def test_a_one_point_path_is_driven_up_to_the_point():
+    # One planned section at x = 6.67: the front stops at it, the centre 6.67 - 2.4 = 4.27 m on, and the
+    # speed profile is the lane's (0.9 * 10 m/s), so the MPC brakes to that point instead of standing
+    # still short of it (a zero profile held the car 2.2 m before its stop point for good).
+    one = np.zeros(NH, np.uint8)
+    one[4] = 1
+    traj = interpret(make_label([{"centre": straight(0.0), "plan": one}]), 5.0)
+    assert traj.reason == "short_path"
+    assert traj.stop_distance == pytest.approx(20.0 / 3 - 2.4, abs=1e-6)
+    np.testing.assert_allclose(traj.speed_profile, 9.0)
+
+
+@pytest.mark.parametrize(
+    ("car", "reason"),
+    [
+        (3, "lane_change"),  # beside the ego (x = 0): wait at the change's start
+        (2, "lane_change"),  # x = -6.67, within the 10 m behind the ego
+        (1, ""),  # x = -13.3, beyond them
+    ],
+)
+def test_a_lane_change_waits_while_a_car_is_beside_the_ego_on_the_target_lane(car, reason):
+    # The lane change of the test above, to the right lane. The car beside the ego occupies no planned
+    # section (the path reaches the target lane at x = 20, ahead of it), so Eq. 10 alone drove into its
+    # side. The change starts at the old lane's last planned section, x = 13.33: the centre waits there.
+    x = sections_x()
+    occ = np.ones(NH, np.uint8)
+    occ[car] = 0
+    label = make_label(
+        [
+            {"centre": straight(0.0), "plan": ((x >= 0) & (x <= 14)).astype(np.uint8)},
+            {"centre": straight(-3.5), "plan": (x >= 19).astype(np.uint8), "occ": occ},
+        ]
+    )
+    traj = interpret(label, 5.0)
+    assert traj.reason == reason
+    if reason:
+        assert traj.stop_distance == pytest.approx(40.0 / 3, abs=0.1)  # arc length on the smoothed S-curve
+    assert interpret(label, 5.0, dlf=False).reason == ""  # row C: Eq. 10 as the paper writes it

@@ -111,3 +111,41 @@ def test_bounds_hold_from_far_off_the_path():
     path = np.stack([x, np.zeros_like(x)], -1)
     _, _, commands = _drive(path, 20.0, _ego(0.0, 4.0, 0.6, 12.0), 80)
     _assert_bounds(commands, MPCConfig())
+
+
+def test_stops_within_a_metre_of_a_red_light_line_12_m_ahead_from_10_m_s():
+    # The interpreter's stop for a red light 12 m ahead of the front (14.4 m ahead of the centre) at
+    # 10 m/s: the centre at 14.4 - 2.4 - 0.5 = 11.5 m, which needs 100 / 23 = 4.3 m/s^2. The front
+    # must stand within 1 m before the line and never cross it.
+    from php_cli.drive.interpreter import interpret
+    from php_cli.world.scene import SIGNAL_RED
+    from tests.drive.helpers import make_label, straight
+
+    label = make_label(
+        [
+            {"centre": straight(0.0, -20.0, 14.4), "plan": (np.linspace(-20.0, 14.4, 10) >= 0).astype(np.uint8)},
+            {"centre": straight(0.0, 14.4, 34.4), "int": 1},
+        ],
+        signal=SIGNAL_RED,
+    )
+    traj = interpret(label, 10.0)
+    assert traj.reason == "red_light"
+    x = np.arange(-10.0, 300.0, 1.0)
+    path = np.stack([x, np.zeros_like(x)], -1)
+    poses, speeds, commands = _drive(path, 9.0, _ego(0.0, 0.0, 0.0, 10.0), 60, stop_s=traj.stop_distance + 10.0)
+    front = poses[:, 0] + EgoVehicle.LENGTH / 2
+    assert speeds[-1] == pytest.approx(0.0, abs=1e-6)
+    assert front.max() <= 14.4
+    assert front[-1] >= 14.4 - 1.0
+    _assert_bounds(commands, MPCConfig())
+
+
+def test_drives_from_rest_up_to_a_stop_point_ahead():
+    # A stop point 4.27 m ahead (the interpreter's one-point path) with the lane's speed as reference:
+    # the car pulls up to it, within 0.5 m, instead of standing where it is.
+    x = np.arange(-10.0, 300.0, 1.0)
+    path = np.stack([x, np.zeros_like(x)], -1)
+    poses, speeds, commands = _drive(path, 9.0, _ego(0.0, 0.0, 0.0, 0.0), 60, stop_s=4.27 + 10.0)
+    assert speeds[-1] == pytest.approx(0.0, abs=1e-6)
+    assert 4.27 - 0.5 <= poses[-1, 0] <= 4.27 + 1e-3
+    _assert_bounds(commands, MPCConfig())
