@@ -104,4 +104,20 @@ class AtLeast(click.ParamType):
         return number
 
 
+class OpenUnit(click.ParamType):
+    """A number strictly between 0 and 1 (a score cut-off); a bad one is a one-line error naming the option."""
+
+    name = "float"
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> float:
+        option = max(param.opts, key=len) if param is not None else "value"
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise BadInput(f"{option}: must be a number, not {value!r}") from None
+        if not 0.0 < number < 1.0:
+            raise BadInput(f"{option}: must lie strictly between 0 and 1, not {number:g}")
+        return number
+
+
 workers_option = click.option("--workers", type=AtLeast(1), default=1, show_default=True, help="Worker processes.")

@@ -13,6 +13,7 @@ import click
 from php_cli.cli.common import (
     AtLeast,
     BadInput,
+    OpenUnit,
     echo_warnings,
     emit,
     names_from_stdin,
@@ -158,7 +159,9 @@ def run_merge(dirs: tuple[str, ...], output: str | None, overwrite: bool) -> Non
     emit(_result_line(out, summary))
 
 
-def run_open_loop_cli(labelled: str, checkpoint: str | None, device: str, frames: int | None) -> None:
+def run_open_loop_cli(
+    labelled: str, checkpoint: str | None, device: str, frames: int | None, min_score: float | None = None
+) -> None:
     from php_cli.evaluate.open_loop import format_table, run_open_loop
     from php_cli.label.reader import LabelledDataset
     from php_cli.model.inference import Predictor
@@ -167,6 +170,8 @@ def run_open_loop_cli(labelled: str, checkpoint: str | None, device: str, frames
         raise BadInput("--open-loop: needs --checkpoint CKPT (or - to read it from stdin)")
     try:
         predictor = Predictor.load(_checkpoint_path(checkpoint), device=device)
+        if min_score is not None:
+            predictor.min_score = min_score
         dataset = LabelledDataset(labelled)
         result = run_open_loop(predictor, dataset, frames=frames)
     except DatasetError as e:
@@ -205,6 +210,13 @@ def run_open_loop_cli(labelled: str, checkpoint: str | None, device: str, frames
     help="Open-loop perception metrics of --checkpoint on a labelled dataset instead.",
 )
 @click.option("--frames", type=AtLeast(1), default=None, help="--open-loop: frames spread over the dataset.")
+@click.option(
+    "--min-score",
+    type=OpenUnit(),
+    default=None,
+    help="php agent and --open-loop: existence score from which a predicted lane counts (default: the "
+    "checkpoint's model.min_score; --open-loop on a validation set prints the cut-off of the best F1).",
+)
 @config_options(cl.EvalConfig, only=("timeout_per_m", "pedestrians"))
 @workers_option
 @resume_option
@@ -212,8 +224,8 @@ def run_open_loop_cli(labelled: str, checkpoint: str | None, device: str, frames
 @click.pass_context
 def eval_cmd(ctx: click.Context, merge_dirs: tuple[str, ...], agent_kind: str, checkpoint: str | None,
              suite: str | None, output: str | None, routes_slice: str | None, record: bool, agent_hz: float | None,
-             no_dlf: bool, device: str, merge: bool, open_loop: str | None, frames: int | None, workers: int,
-             resume: bool, overwrite: bool, **params: Any) -> None:  # fmt: skip
+             no_dlf: bool, device: str, merge: bool, open_loop: str | None, frames: int | None,
+             min_score: float | None, workers: int, resume: bool, overwrite: bool, **params: Any) -> None:  # fmt: skip
     """Drive an agent over a route suite and score it by the CARLA leaderboard 1.0 rules.
 
     Writes OUT/run.json (agent, suite, config), OUT/routes/NNN.json per route (outcome,
@@ -232,17 +244,17 @@ def eval_cmd(ctx: click.Context, merge_dirs: tuple[str, ...], agent_kind: str, c
     """
     with echo_warnings():
         if open_loop is not None:
-            return run_open_loop_cli(open_loop, checkpoint, device, frames)
+            return run_open_loop_cli(open_loop, checkpoint, device, frames, min_score)
         if merge:
             return run_merge(merge_dirs, output, overwrite)
         if merge_dirs:
             raise BadInput(f"unexpected argument {merge_dirs[0]!r} (run folders go with --merge)")
         _closed_loop(ctx, agent_kind, checkpoint, suite, output, routes_slice, record, agent_hz, no_dlf, device,
-                     workers, resume, overwrite, params)  # fmt: skip
+                     min_score, workers, resume, overwrite, params)  # fmt: skip
 
 
 def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, record, agent_hz, no_dlf, device,
-                 workers, resume, overwrite, params) -> None:  # fmt: skip
+                 min_score, workers, resume, overwrite, params) -> None:  # fmt: skip
     if agent_kind not in AGENT_KINDS:
         what = "missing" if agent_kind is None else f"unknown agent {agent_kind!r}"
         raise BadInput(f"--agent: {what}; choose one of {', '.join(AGENT_KINDS)}")
@@ -277,9 +289,11 @@ def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, 
             raise BadInput(str(e)) from None
         except OSError as e:
             raise BadInput(f"{checkpoint}: cannot read the checkpoint ({e.strerror or e})") from None
-    elif checkpoint:
-        raise BadInput(f"--checkpoint: only the php agent takes one, not {agent_kind}")
-    spec = cl.AgentSpec(kind=agent_kind, checkpoint=checkpoint, device=device, hz=agent_hz, dlf=not no_dlf)
+    elif checkpoint or min_score is not None:
+        flag = "--checkpoint" if checkpoint else "--min-score"
+        raise BadInput(f"{flag}: only the php agent takes one, not {agent_kind}")
+    spec = cl.AgentSpec(kind=agent_kind, checkpoint=checkpoint, device=device, hz=agent_hz, dlf=not no_dlf,
+                        min_score=min_score)  # fmt: skip
     identity = cl.run_identity(suite, spec, config, ckpt_id)
     out = Path(output)
     replace = _prepare_output(out, identity, resume, overwrite)

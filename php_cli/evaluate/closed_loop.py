@@ -63,12 +63,16 @@ class AgentSpec:
     device: str = "cpu"
     hz: float | None = None  # agent steps per simulated second; None: every physics step
     dlf: bool = True  # double-edge late fusion in the interpreter (Table IV row D vs C)
+    min_score: float | None = None  # the php agent's lane existence cut-off; None: the checkpoint's
 
     def make(self) -> Agent:
         """The agent (``php_cli.drive.agents.make_agent``; a bad checkpoint raises its CheckpointError)."""
         from php_cli.drive.agents import make_agent
 
-        return make_agent(self.kind, checkpoint=self.checkpoint, device=self.device, hz=self.hz, dlf=self.dlf)
+        agent = make_agent(self.kind, checkpoint=self.checkpoint, device=self.device, hz=self.hz, dlf=self.dlf)
+        if self.min_score is not None and hasattr(agent, "predictor"):
+            agent.predictor.min_score = float(self.min_score)
+        return agent
 
 
 @dataclass

@@ -40,6 +40,7 @@ PRED_KEYS = ("points", "score", "int_prob", "dir_prob", "occ_prob", "plan_prob",
 GT_KEYS = ("points", "valid", "int", "dir", "occ", "plan", "speed", "signal")
 ATTRIBUTES = ("int", "dir", "occ", "plan")
 RED = SIGNAL_NAMES.index("red")
+SCORE_GRID = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9)  # existence cut-offs reported
 _PAD = 1e6  # [m] where padded samples sit: never the nearest point of a real one (see _pair_chamfer)
 _CHUNK = 1 << 22  # distance entries computed at once (memory bound of the dense step)
 _BUCKET = 16  # sample counts are rounded up to a multiple of this to group pairs (see _pair_chamfer)
@@ -374,6 +375,22 @@ class OpenLoopMetrics:
         signal = pred["signal_prob"].reshape(b, -1).argmax(axis=1)
         np.add.at(self._confusion, (gt["signal"].astype(np.int64), signal), 1)
 
+    def operating_points(self, score: np.ndarray, tp: np.ndarray) -> list[dict[str, Any]]:
+        """Lane detection precision / recall / F1 for each existence-score cut-off of ``SCORE_GRID``.
+
+        At the AP threshold nearest ``match_threshold``: the matching is greedy in score
+        order, so the predictions above a cut-off are matched exactly as they are among all
+        of them, and one matching serves every cut-off. The cut-off of the best F1 on a
+        validation set is the ``--min-score`` to drive with.
+        """
+        k = int(np.argmin([abs(t - self.config.match_threshold) for t in self.config.thresholds]))
+        out = []
+        for cut in SCORE_GRID:
+            above = score >= cut
+            hits = int(tp[above, k].sum()) if len(tp) else 0
+            out.append({"min_score": cut, **_prf(hits, int(above.sum()) - hits, self.num_gt - hits)})
+        return out
+
     def compute(self) -> dict[str, Any]:
         """The figures so far, as plain JSON-ready values (``None`` where undefined)."""
         cfg = self.config
@@ -393,6 +410,7 @@ class OpenLoopMetrics:
         }
         signal["red"] = {"precision": signal["precision"][RED], "recall": signal["recall"][RED]}
         attributes = {name: _prf(*self._attr[name]) for name in ATTRIBUTES}
+        points = self.operating_points(score, tp)
         return {
             "frames": self.frames,
             "num_gt": self.num_gt,
@@ -400,6 +418,10 @@ class OpenLoopMetrics:
             "ap": aps,
             "map": None if self.num_gt == 0 else float(ap.mean()),
             "lane": _prf(*self._lane),
+            "operating_points": points,
+            "best_min_score": max(points, key=lambda p: (p["f1"] or 0.0, p["min_score"]))["min_score"]
+            if self.num_gt
+            else None,
             "f1": {name: attributes[name]["f1"] for name in ATTRIBUTES},
             "attributes": attributes,
             "speed_mae": _ratio(self._speed_error, self.frames),
@@ -542,6 +564,9 @@ def format_table(result: Mapping[str, Any]) -> str:
         return f"{label:<28}" + "".join(_num(d[k]) for k in ("precision", "recall", "f1"))
 
     lines.append(prf_row(f"  detected (>= {cfg['min_score']:g}, {cfg['match_threshold']:g} m)", result["lane"]))
+    if result.get("operating_points"):
+        best = max(result["operating_points"], key=lambda p: (p["f1"] or 0.0, p["min_score"]))
+        lines.append(prf_row(f"  best F1 (>= {best['min_score']:g}, AP match)", best))
     for name, label in (("int", "int"), ("dir", "dir"), ("occ", "occ (occupied points)"), ("plan", "plan (points)")):
         lines.append(prf_row(f"  {label}", result["attributes"][name]))
     sig = result["signal"]

@@ -143,6 +143,8 @@ def test_bad_input_is_one_line_and_writes_nothing(suite, tmp_path):
         (["--agent", "autopilot", "--suite", suite, "--routes", "5:9"], "--routes '5:9'"),
         (["--agent", "autopilot", "--suite", suite, "--agent-hz", "0"], "--agent-hz"),
         (["--agent", "autopilot", "--checkpoint", suite, "--suite", suite], "only the php agent"),
+        (["--agent", "privileged", "--min-score", "0.3", "--suite", suite], "--min-score: only the php agent"),
+        (["--agent", "autopilot", "--min-score", "1.5", "--suite", suite], "--min-score"),
     ]  # fmt: skip
     for args, message in cases:
         one_line_error(run(*args, "-o", out), message)
@@ -182,3 +184,19 @@ def test_merge_refuses_runs_of_different_suites(whole, tmp_path):
 
 def test_open_loop_needs_a_checkpoint(tmp_path):
     one_line_error(run("--open-loop", tmp_path), "--open-loop: needs --checkpoint")
+
+
+def test_min_score_reaches_the_php_agents_predictor(tmp_path):
+    from php_cli.evaluate.closed_loop import AgentSpec
+    from php_cli.label.config import LabelConfig
+    from php_cli.model.checkpoint import save_checkpoint
+    from php_cli.model.inference import Predictor
+    from php_cli.sensors.camera import CameraRig
+
+    net = Predictor.untrained("tiny", LabelConfig())
+    state = {"model": net.model.state_dict(), "model_config": net.config.to_dict(),
+             "label_config": net.label_config.to_dict(), "camera_rig": CameraRig.default().to_dict()}  # fmt: skip
+    ckpt = save_checkpoint(state, tmp_path / "best.pt")
+    assert net.config.min_score == 0.5
+    assert AgentSpec(kind="php", checkpoint=str(ckpt)).make().predictor.min_score == 0.5
+    assert AgentSpec(kind="php", checkpoint=str(ckpt), min_score=0.2).make().predictor.min_score == 0.2

@@ -205,6 +205,28 @@ def test_two_frames_by_hand():
     assert r["map"] == pytest.approx((50 + 2 * 250 / 3) / 3)
 
 
+def test_lane_detection_at_each_score_cut_off_by_hand():
+    # ap_frames' layout with scores between the cut-offs: A-hit 0.85, far FP 0.75, B-hit 0.65
+    # (within 1 m), padding at 0; 2 lanes to find.
+    #   cut-off 0.9:        nothing        -> tp 0, fp 0, fn 2
+    #   0.8:                A              -> P 1,   R 0.5, F1 2/3
+    #   0.7:                A, FP          -> P 0.5, R 0.5, F1 0.5
+    #   0.6 and below:      A, FP, B       -> P 2/3, R 1,   F1 0.8 (the best; 0.6 the highest cut-off giving it)
+    pred, gt = ap_frames(fp_score=0.75)
+    pred["score"][0, 0], pred["score"][1, 1] = 0.85, 0.65
+    r = open_loop_metrics(pred, gt)
+    points = {p["min_score"]: p for p in r["operating_points"]}
+    assert (points[0.9]["tp"], points[0.9]["fp"], points[0.9]["fn"]) == (0, 0, 2)
+    assert points[0.8]["precision"] == 1.0 and points[0.8]["recall"] == 0.5
+    assert points[0.7]["f1"] == pytest.approx(0.5)
+    for cut in (0.6, 0.5, 0.05):
+        assert (points[cut]["tp"], points[cut]["fp"], points[cut]["fn"]) == (2, 1, 0)
+        assert points[cut]["f1"] == pytest.approx(0.8)
+    assert r["best_min_score"] == 0.6
+    # At the predictor's own min_score the cut-off agrees with the detected-lane figures.
+    assert points[0.5]["f1"] == pytest.approx(r["lane"]["f1"])
+
+
 def test_a_false_positive_above_a_true_positive_lowers_ap():
     # Below every true positive the false positive costs nothing (100 %); above one, 100 - 83.33 = 16.67 points.
     low = open_loop_metrics(*ap_frames(fp_score=0.6))["ap"]["1.0"]
