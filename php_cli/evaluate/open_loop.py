@@ -40,6 +40,7 @@ PRED_KEYS = ("points", "score", "int_prob", "dir_prob", "occ_prob", "plan_prob",
 GT_KEYS = ("points", "valid", "int", "dir", "occ", "plan", "speed", "signal")
 ATTRIBUTES = ("int", "dir", "occ", "plan")
 RED = SIGNAL_NAMES.index("red")
+RED_PRECISION = 0.9  # the red-light operating point is the best recall at this precision or more (issue 8's goal)
 SCORE_GRID = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9)  # existence cut-offs reported
 _PAD = 1e6  # [m] where padded samples sit: never the nearest point of a real one (see _pair_chamfer)
 _CHUNK = 1 << 22  # distance entries computed at once (memory bound of the dense step)
@@ -325,6 +326,8 @@ class OpenLoopMetrics:
         self._attr = {name: np.zeros(3, np.int64) for name in ATTRIBUTES}
         self._speed_error = 0.0  # sum of |speed error| [m/s]
         self._confusion = np.zeros((len(SIGNAL_NAMES), len(SIGNAL_NAMES)), np.int64)
+        self._red_prob: list[np.ndarray] = []  # per frame: the predicted probability of red
+        self._red_true: list[np.ndarray] = []  # ... and whether the light is red
 
     def update(self, pred: Mapping[str, np.ndarray], gt: Mapping[str, np.ndarray]) -> None:
         """Add a batch of B frames.
@@ -374,6 +377,8 @@ class OpenLoopMetrics:
         self._speed_error += float(np.abs(pred["speed"].astype(np.float64) - gt["speed"].astype(np.float64)).sum())
         signal = pred["signal_prob"].reshape(b, -1).argmax(axis=1)
         np.add.at(self._confusion, (gt["signal"].astype(np.int64), signal), 1)
+        self._red_prob.append(pred["signal_prob"].reshape(b, -1)[:, RED].astype(np.float64))
+        self._red_true.append(gt["signal"].astype(np.int64) == RED)
 
     def operating_points(self, score: np.ndarray, tp: np.ndarray) -> list[dict[str, Any]]:
         """Lane detection precision / recall / F1 for each existence-score cut-off of ``SCORE_GRID``.
@@ -389,6 +394,28 @@ class OpenLoopMetrics:
             above = score >= cut
             hits = int(tp[above, k].sum()) if len(tp) else 0
             out.append({"min_score": cut, **_prf(hits, int(above.sum()) - hits, self.num_gt - hits)})
+        return out
+
+    def red_at_precision(self) -> dict[str, Any]:
+        """The best red-light recall with a precision of at least ``RED_PRECISION``, over every
+        cut-off of the predicted red probability (red when ``p(red) >= threshold``, whatever
+        the other classes score): the issue's goal is recall >= 0.95 there."""
+        prob = np.concatenate(self._red_prob) if self._red_prob else np.zeros(0)
+        true = np.concatenate(self._red_true) if self._red_true else np.zeros(0, bool)
+        out: dict[str, Any] = {"precision_at_least": RED_PRECISION, "recall": None, "threshold": None}
+        if not true.any():
+            return out
+        order = np.argsort(-prob, kind="stable")
+        p, t = prob[order], true[order]
+        last = np.r_[p[1:] != p[:-1], True]  # a cut-off takes every frame of equal probability
+        tp = np.cumsum(t)[last]
+        n = np.flatnonzero(last) + 1
+        ok = tp / n >= RED_PRECISION
+        if ok.any():
+            k = int(np.flatnonzero(ok)[np.argmax(tp[ok])])
+            out.update(recall=float(tp[k] / true.sum()), threshold=float(p[last][k]))
+        else:
+            out["recall"] = 0.0
         return out
 
     def compute(self) -> dict[str, Any]:
@@ -409,6 +436,7 @@ class OpenLoopMetrics:
             "confusion": conf.tolist(),
         }
         signal["red"] = {"precision": signal["precision"][RED], "recall": signal["recall"][RED]}
+        signal["red_at_precision"] = self.red_at_precision()
         attributes = {name: _prf(*self._attr[name]) for name in ATTRIBUTES}
         points = self.operating_points(score, tp)
         return {
@@ -587,4 +615,10 @@ def format_table(result: Mapping[str, Any]) -> str:
         f"Red light: precision {_num(red['precision'], width=0)}, recall {_num(red['recall'], width=0)}"
         " (goal: recall >= 0.95 at precision >= 0.90)"
     )
+    at = sig.get("red_at_precision")
+    if at and at["recall"] is not None:
+        cut = "-" if at["threshold"] is None else f"{at['threshold']:.3f}"
+        lines.append(
+            f"  best recall at precision >= {at['precision_at_least']:.2f}: {at['recall']:.3f} (p(red) >= {cut})"
+        )
     return "\n".join(lines)

@@ -464,3 +464,25 @@ def test_stack_labels_form_is_accepted():
     labels = [unstack_label(gt, i) for i in range(3)]
     r = open_loop_metrics(as_prediction(gt), stack_labels(labels, CFG))
     assert r["map"] == 100.0
+
+
+def red_frames(red_probs, signals):
+    gt = cat(*[frame([along_x(0.0)], signal=s) for s in signals])
+    pred = as_prediction(gt)
+    prob = np.zeros((len(signals), 4), np.float32)
+    prob[:, 0] = 1.0 - np.asarray(red_probs)
+    prob[:, 3] = red_probs
+    pred["signal_prob"] = prob
+    return pred, gt
+
+
+def test_red_recall_at_precision_by_hand():
+    # Ranked by p(red): 0.9 red, 0.8 red, 0.7 none, 0.6 red, 0.1 none (3 red frames).
+    # Cut-offs: 0.9 -> 1/1 precise, recall 1/3; 0.8 -> 2/2, recall 2/3; 0.7 -> 2/3 < 0.9; 0.6 -> 3/4; 0.1 -> 3/5.
+    r = open_loop_metrics(*red_frames([0.9, 0.8, 0.7, 0.6, 0.1], [3, 3, 0, 3, 0]))["signal"]["red_at_precision"]
+    assert r["recall"] == pytest.approx(2 / 3) and r["threshold"] == pytest.approx(0.8)
+    # A none frame that ties at 0.8 comes in with the red one (2 of 3 then): only the 0.9 cut-off is left.
+    r = open_loop_metrics(*red_frames([0.9, 0.8, 0.8, 0.7, 0.6, 0.1], [3, 3, 0, 0, 3, 0]))["signal"]
+    assert r["red_at_precision"]["recall"] == pytest.approx(1 / 3)
+    # No red frame at all: undefined, not zero.
+    assert open_loop_metrics(*red_frames([0.2, 0.1], [0, 0]))["signal"]["red_at_precision"]["recall"] is None
