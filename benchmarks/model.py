@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+import warnings
 
 import torch
 from torch.utils.flop_counter import FlopCounterMode
@@ -87,7 +88,9 @@ def measure(name: str, args: argparse.Namespace, gflops: float) -> dict:
            "forward_bound_ms": flops / (gflops * 1e9) * 1e3}  # fmt: skip
     if args.trace:
         with torch.inference_mode():
-            traced = torch.jit.freeze(torch.jit.trace(net, (images, target), strict=False))
+            with warnings.catch_warnings():  # HEF's 1/sqrt(E) is a constant, as the trace warns
+                warnings.simplefilter("ignore", torch.jit.TracerWarning)
+                traced = torch.jit.freeze(torch.jit.trace(net, (images, target), strict=False))
             row["traced_ms"] = timed(lambda: traced(images, target), args.repeats) * 1e3
     if not args.no_train:
         net.train()
