@@ -26,8 +26,8 @@ Definitions:
 - *Ranking.* Lanes are ranked by the distance from the ego to that piece of centre line;
   the ``N_d`` nearest are kept.
 - ``int`` = 1: the lane lies in a junction (connector or roundabout ring).
-- ``dir`` = 1: the lane's heading at the point of its piece nearest the ego is within 90
-  degrees of the ego's heading.
+- ``dir`` = 1: the lane's heading at the point of its piece nearest the ego is less than 90
+  degrees from the ego's heading (DESIGN.md section 3; exactly 90 degrees is 0).
 - ``occ`` = 1: free (the paper's convention). 0: the cross-section intersects the box of a
   traffic participant (vehicle, pedestrian, obstacle; the ego is not one).
 - ``plan`` = 1: the lane is on the route (``scene.route_lanes``) and the cross-section
@@ -449,7 +449,7 @@ def label_frames(sf: SceneFrames, cfg: LabelConfig) -> dict[str, np.ndarray]:
     out["lane_id"][frame, slot] = lane_id
     out["int"][frame, slot] = sf.lane_junction[src]
     heading = ln.centre(nearest + 1) - ln.centre(nearest)
-    out["dir"][frame, slot] = heading[:, 0] > 0  # within 90 degrees of the ego's heading, the ego frame's +x
+    out["dir"][frame, slot] = heading[:, 0] > 0  # under 90 degrees from the ego's heading, the ego frame's +x
 
     p0 = points[:, :nh].reshape(-1, 2).astype(float)  # (n nh, 2): the cross-sections
     p1 = points[:, nh:].reshape(-1, 2).astype(float)

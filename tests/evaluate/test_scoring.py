@@ -123,3 +123,65 @@ def test_latency_is_the_step_weighted_mean_over_routes():
     assert lat["fps_all"] == pytest.approx(1000 / 32.0)
     none = scoring.latency([record(0)])
     assert none == {"mean_ms": {}, "agent_ms": None, "fps": None, "fps_all": None}  # the autopilot times nothing
+
+
+def test_events_that_carry_no_penalty_are_skipped_not_stopped_at():
+    """Records also hold off-lane / wrong-way stretches and the end of the route; they count nothing,
+    and what follows them still counts."""
+    evs = [{"t": 0.5, "kind": "off_lane", "m": 3.0}, hit(1.0), {"t": 2.0, "kind": "wrong_way", "m": 1.0},
+           {"t": 3.0, "kind": "red_light"}, {"t": 4.0, "kind": "deviation"}]  # fmt: skip
+    counts = scoring.infraction_counts(evs)
+    assert counts == {"collision_pedestrian": 0, "collision_vehicle": 1, "collision_static": 0, "red_light": 1,
+                      "stop_sign": 0}  # fmt: skip
+
+
+def test_a_completed_route_scores_rc_100_short_of_its_last_metres():
+    s = scoring.score_route(record(length=200.0, progress=197.5, reason="completed"))
+    assert (s["RC"], s["DS"]) == (100.0, 100.0)
+
+
+def test_routes_and_drives_under_1_m():
+    assert scoring.route_completion(0.25, 0.5, "running") == pytest.approx(50.0)
+    assert scoring.lane_infraction_pct(0.25, 0.0, 0.5) == pytest.approx(50.0)
+
+
+def test_infraction_score_without_a_lane_share():
+    assert scoring.infraction_score({"red_light": 1}) == pytest.approx(0.70)
+    assert scoring.infraction_score({}) == 1.0
+
+
+def test_latency_under_1_ms_per_step():
+    lat = scoring.latency([record(0, latency={"model": {"n": 10, "total_s": 0.005}})])
+    assert lat["agent_ms"] == pytest.approx(0.5)
+    assert lat["fps"] == pytest.approx(2000.0) and lat["fps_all"] == pytest.approx(2000.0)
+
+
+def test_summary_of_one_route_gives_every_figure():
+    # 200 m, 10 m off-lane + 20 m wrong-way (15 %), one red light: IS 0.70 x 0.85 = 0.595, DS 59.5.
+    rec = record(0, "city", off=10.0, wrong=20.0, infractions=[{"t": 4.0, "kind": "red_light"}])
+    rec["wall_s"] = 2.5
+    del rec["latency"]  # a record of an agent that times nothing may leave it out
+    s = scoring.summarise([rec], suite_routes=3)
+    assert s["suite_routes"] == 3 and s["routes"] == 1 and not s["complete"]
+    assert s["infractions"] == {"collision_pedestrian": 0, "collision_vehicle": 0, "collision_static": 0,
+                                "red_light": 1, "stop_sign": 0}  # fmt: skip
+    assert s["lane_pct_mean"] == pytest.approx(15.0)
+    assert s["latency"] == {"mean_ms": {}, "agent_ms": None, "fps": None, "fps_all": None}
+    assert s["wall_s"] == pytest.approx(2.5)
+    assert s["per_route"] == [{"index": 0, "id": "r0", "town": "city", "reason": "completed",
+                               "DS": pytest.approx(59.5), "RC": 100.0, "IS": pytest.approx(0.595)}]  # fmt: skip
+
+
+def test_summary_wall_time_and_lane_share_over_routes():
+    a = record(0, off=10.0, wrong=20.0)  # 15 %
+    a["wall_s"] = 2.5
+    b = record(1, wrong=10.0)  # 5 %, no wall time recorded
+    s = scoring.summarise([a, b])
+    assert s["wall_s"] == pytest.approx(2.5)
+    assert s["lane_pct_mean"] == pytest.approx(10.0)
+
+
+def test_infractions_per_km_when_nothing_was_driven():
+    s = scoring.summarise([record(0, progress=0.0, reason="blocked", driven=0.0, infractions=[hit(1.0)])])
+    assert s["km_driven"] == 0.0 and s["infractions"]["collision_vehicle"] == 1
+    assert s["infractions_per_km"] == dict.fromkeys(scoring.COUNTED_KINDS, 0.0)

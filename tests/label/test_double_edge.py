@@ -217,6 +217,14 @@ def test_dir_is_a_heading_within_90_degrees_of_the_egos(sb, ego_heading):
     assert dirs == {0: 1, 1: 1, 2: 1, 3: 0, 4: 0, 5: 0, 6: 0}
 
 
+def test_dir_of_a_lane_at_exactly_90_degrees_is_0(sb):
+    # DESIGN.md: dir = 1 for a heading difference *under* 90 degrees. In an axis-aligned town an
+    # ego heading +x meets lanes along +y and -y whose heading has an x component of exactly 0.
+    lanes = [sb.lane(0, sb.straight((15.0, -10.0), (15.0, 10.0))), sb.lane(1, sb.straight((25.0, 10.0), (25.0, -10.0)))]
+    lb = label_scene(sb.scene(lanes, ego=(0.0, 0.0, 0.0)), CFG)
+    assert lb.num_valid == 2 and not lb.dir[lb.valid].any()
+
+
 def test_tiny_and_absent_lanes(sb):
     lanes = [sb.lane(1, sb.straight((39.6, 0), (50, 0))), sb.lane(2, np.array([[0.0, 0.0]]))]
     lb = label_scene(sb.scene(lanes), CFG)  # 0.4 m in view is under min_length; one point is no lane

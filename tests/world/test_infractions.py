@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from highway_env.vehicle.objects import Obstacle
 
 from php_cli.world.driver import DriverParams, LanePath
+from php_cli.world.expert import EgoVehicle
 from php_cli.world.infractions import PENALTY, InfractionMonitor, Infractions
 from php_cli.world.pedestrians import Pedestrian
-from php_cli.world.routes import RoutePlanner
+from php_cli.world.routes import Route, RoutePlanner
 from php_cli.world.scene import SIGNAL_GREEN, SIGNAL_RED, SIGNAL_YELLOW
+from php_cli.world.town import SignalHead
 from php_cli.world.traffic import Car
 from tests.world.conftest import empty_episode, place
 
@@ -52,31 +56,48 @@ def test_no_collision_when_apart(small_grid):
     assert mon.check_collisions(ep.ego, [car], t=0.0) == []
 
 
-def drive_across(town, state: int, lateral: float = 0.0, reverse: bool = False) -> int:
-    """Red lights counted while the ego's front bumper drives straight across head 0's stop line.
-
-    The front moves in 1 m steps from 2.5 m before the line to 3.5 m beyond it, ``lateral``
-    metres to the left of the line's centre. ``reverse``: the ego faces the other way and
-    crosses from beyond to before (driving the approach the wrong way). Every other head is green.
-    """
-    ep = empty_episode(town)
-    head = town.signal_heads[0]
-    ep.lights.state[:] = SIGNAL_GREEN
-    ep.lights.state[head.id] = state
+def front_path(head, lateral: float = 0.0, reverse: bool = False) -> list[np.ndarray]:
+    """Front-bumper points in 1 m steps from 2.5 m before ``head``'s stop line to 3.5 m beyond it,
+    ``lateral`` metres left of the line's centre; ``reverse``: from beyond to before."""
     along = np.array([np.cos(head.heading), np.sin(head.heading)])  # the approach's driving direction
     left = np.array([-along[1], along[0]])
     fronts = [head.position + lateral * left + (k - 2.5) * along for k in range(7)]
-    heading = head.heading + np.pi if reverse else head.heading
-    if reverse:
-        fronts.reverse()
+    return fronts[::-1] if reverse else fronts
+
+
+def drive_fronts(town, route, ego, lights, fronts, heading: float) -> int:
+    """Red lights counted while ``ego``, facing ``heading``, moves its front bumper through ``fronts``."""
     facing = np.array([np.cos(heading), np.sin(heading)])
-    half = ep.ego.LENGTH / 2
-    place(ep.ego, fronts[0] - half * facing, heading, speed=5.0)
-    mon = InfractionMonitor(town, ep.route, ep.ego)
+    half = ego.LENGTH / 2
+    place(ego, fronts[0] - half * facing, heading, speed=5.0)
+    mon = InfractionMonitor(town, route, ego)
     for k, front in enumerate(fronts[1:], start=1):
-        place(ep.ego, front - half * facing, heading, speed=5.0)
-        mon.check_red_light(ep.ego, ep.lights, t=0.1 * k)
+        place(ego, front - half * facing, heading, speed=5.0)
+        mon.check_red_light(ego, lights, t=0.1 * k)
     return mon.inf.red_light
+
+
+def drive_across(
+    town,
+    state: int,
+    lateral: float = 0.0,
+    reverse: bool = False,
+    head: int = 0,
+    others: int = SIGNAL_GREEN,
+    yaw_deg: float = 0.0,
+) -> int:
+    """Red lights counted while the ego's front bumper drives straight across ``head``'s stop line.
+
+    The front follows :func:`front_path`. ``reverse``: the ego faces the other way and crosses
+    from beyond to before (driving the approach the wrong way). ``yaw_deg``: the ego's heading
+    is turned this far from the direction its front moves in. Every other head shows ``others``.
+    """
+    ep = empty_episode(town)
+    h = town.signal_heads[head]
+    ep.lights.state[:] = others
+    ep.lights.state[h.id] = state
+    heading = h.heading + (np.pi if reverse else 0.0) + np.radians(yaw_deg)
+    return drive_fronts(town, ep.route, ep.ego, ep.lights, front_path(h, lateral, reverse), heading)
 
 
 def test_red_light_needs_red_a_forward_crossing_and_the_line_itself(small_grid):
@@ -174,6 +195,7 @@ def test_red_light_and_lane_penalties():
     assert Infractions(off_lane_m=30.0, wrong_way_m=20.0, driven_m=200.0).score() == pytest.approx(0.75)
     assert Infractions(off_lane_m=250.0, driven_m=200.0).score() == 0.0  # at most 100 %
     assert Infractions(off_lane_m=0.0, driven_m=0.0).score() == 1.0  # nothing driven: no lane factor
+    assert Infractions(off_lane_m=0.25, driven_m=0.5).score() == pytest.approx(0.5)  # under 1 m driven too
 
 
 def test_penalties_multiply():
@@ -319,3 +341,176 @@ def test_collision_events_say_when_and_what(small_grid):
     post = Obstacle(ep.road, xy + np.array([-1.0, 0.5]))
     assert mon.check_collisions(ep.ego, [post], t=12.345) == ["static"]
     assert mon.inf.events == [{"t": 12.35, "kind": "collision_static"}]
+
+
+def unit(heading: float) -> np.ndarray:
+    return np.array([np.cos(heading), np.sin(heading)])
+
+
+def stub_signals(heads: list[SignalHead], states: list[int]):
+    """A town and a light set holding only ``heads``, showing ``states``: stop lines placed by hand."""
+    town = SimpleNamespace(signal_heads=list(heads))
+    xy = np.array([h.position for h in heads], float).reshape(-1, 2)
+    return town, SimpleNamespace(head_xy=xy, state=np.array(states, np.int8))
+
+
+def stub_ego() -> SimpleNamespace:
+    return SimpleNamespace(position=np.zeros(2), heading=0.0, speed=0.0, LENGTH=EgoVehicle.LENGTH)
+
+
+def hand_route(points) -> Route:
+    """A route along ``points`` (vertices 1 m apart, as the planner makes them)."""
+    poly = np.asarray(points, float)
+    return Route(lanes=[], start_s=0.0, end_s=0.0, polyline=poly, length=float(len(poly) - 1))
+
+
+STRAIGHT = [(float(x), 0.0) for x in range(101)]  # 100 m along +x
+
+
+@pytest.mark.parametrize("others", [SIGNAL_GREEN, SIGNAL_YELLOW, SIGNAL_RED])
+def test_red_light_on_every_approach_whatever_the_other_heads_show(small_grid, others):
+    """A junction's heads lie within 20 m of each other, each facing its own approach: running one
+    red counts once, however the heads before it in the list are set or face."""
+    for k in range(len(small_grid.signal_heads)):
+        assert drive_across(small_grid, SIGNAL_RED, head=k, others=others) == 1
+        assert drive_across(small_grid, SIGNAL_GREEN, head=k, others=others) == 0
+
+
+@pytest.mark.parametrize(("yaw_deg", "expected"), [(70, 1), (-70, 1), (100, 0), (-100, 0)])
+def test_red_light_counts_facing_within_90_degrees_of_the_approach(small_grid, yaw_deg, expected):
+    """Leaderboard 1.0 counts a crossing whose forward vector has a positive dot product with the
+    lane's direction: under 90 degrees from it."""
+    assert drive_across(small_grid, SIGNAL_RED, yaw_deg=yaw_deg) == expected
+
+
+def test_red_light_on_a_diagonal_stop_line():
+    """One head on an approach heading 30 degrees (the grid's stop lines all lie on the axes): the
+    line runs across the approach, 1.75 m either side of its centre."""
+    head = SignalHead(0, 0, [], np.array([10.0, 5.0]), float(np.radians(30.0)), 3.5, 0)
+    town, lights = stub_signals([head], [SIGNAL_RED])
+
+    def run(lateral: float = 0.0, reverse: bool = False) -> int:
+        heading = head.heading + (np.pi if reverse else 0.0)
+        fronts = front_path(head, lateral, reverse)
+        return drive_fronts(town, hand_route(STRAIGHT), stub_ego(), lights, fronts, heading)
+
+    assert run() == 1
+    assert run(1.5) == 1 and run(-1.5) == 1
+    assert run(2.25) == 0 and run(-2.25) == 0
+    assert run(reverse=True) == 0
+
+
+def test_each_red_light_run_counts():
+    """Two red stop lines 30 m apart on one road, driven across in 1 m steps: two runs."""
+    along = unit(np.radians(30.0))
+    heads = [SignalHead(k, k, [], np.array([10.0, 5.0]) + 30.0 * k * along, float(np.radians(30.0)), 3.5, 0)
+             for k in range(2)]  # fmt: skip
+    town, lights = stub_signals(heads, [SIGNAL_RED, SIGNAL_RED])
+    fronts = [heads[0].position + (k - 2.5) * along for k in range(37)]  # to 3.5 m beyond the second line
+    assert drive_fronts(town, hand_route(STRAIGHT), stub_ego(), lights, fronts, heads[0].heading) == 2
+
+
+def test_no_red_light_in_a_town_without_lights(t_junction):
+    assert t_junction.signal_heads == []  # one priority junction
+    ep = empty_episode(t_junction)
+    mon = InfractionMonitor(t_junction, ep.route, ep.ego)
+    assert mon.check_red_light(ep.ego, ep.lights, t=0.1) is False
+    assert mon.inf.red_light == 0
+
+
+def test_nose_to_tail_overlap_is_a_collision(small_grid):
+    """Ego 4.8 m and car 4.6 m long, one behind the other: centres under 4.7 m apart overlap."""
+    ep = empty_episode(small_grid)
+    rec, xy, h = straight_lane(small_grid)
+    place(ep.ego, xy, h)
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    car = Car(ep.road, small_grid, LanePath([rec.id], 40.0), speed=0.0, params=DriverParams())
+    place(car, xy + 4.9 * unit(h), h)
+    assert mon.check_collisions(ep.ego, [car], t=0.0) == []  # 0.2 m apart
+    place(car, xy + 4.5 * unit(h), h)
+    assert mon.check_collisions(ep.ego, [car], t=0.0) == ["vehicle"]  # 0.2 m into each other
+
+
+def test_every_body_is_checked_whatever_comes_before_it(small_grid):
+    """A car 50 m off, a non-collidable stop-line wall under the ego and a car 0.2 m short of it come
+    first in the list; the post the ego stands on still counts."""
+    from php_cli.world.lights import StopLine
+
+    ep = empty_episode(small_grid)
+    head = small_grid.signal_heads[0]
+    place(ep.ego, head.position, head.heading)
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    rec = straight_lane(small_grid)[0]
+    far, near = (Car(ep.road, small_grid, LanePath([rec.id], 40.0), speed=0.0, params=DriverParams()) for _ in range(2))
+    place(far, head.position + 50.0 * unit(head.heading), head.heading)
+    place(near, head.position + 4.9 * unit(head.heading), head.heading)
+    post = Obstacle(ep.road, head.position + np.array([-1.0, 0.5]))
+    assert mon.check_collisions(ep.ego, [far, StopLine(ep.road, head), near, post], t=0.0) == ["static"]
+
+
+def test_not_blocked_while_moving(small_grid):
+    ep = empty_episode(small_grid)
+    _rec, xy, h = straight_lane(small_grid)
+    place(ep.ego, xy, h, speed=5.0)
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    assert mon.blocked is False
+    assert mon.check_blocked(ep.ego, t=200.0) is False
+
+
+def test_route_completion_of_a_route_under_1_m(small_grid):
+    rec = straight_lane(small_grid)[0]
+    route = RoutePlanner(small_grid).build([rec.id], 10.0, 10.5)
+    assert route.length == pytest.approx(0.5, abs=0.01)
+    ep = empty_episode(small_grid, route=route)
+    mon = InfractionMonitor(small_grid, route, ep.ego)
+    mon.progress = route.length / 2
+    assert mon.route_completion() == pytest.approx(50.0)
+
+
+def test_off_lane_metres_add_up(small_grid):
+    ep = empty_episode(small_grid)
+    far = np.array(small_grid.network.bounds[1]) + 200.0
+    place(ep.ego, far, 0.0)
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    for k in range(1, 4):
+        place(ep.ego, far + np.array([float(k), 0.0]), 0.0)
+        assert mon.check_lane(ep.ego) == "off_lane"
+    assert mon.inf.off_lane_m == pytest.approx(3.0) and mon.inf.driven_m == pytest.approx(3.0)
+
+
+def test_exactly_90_degrees_from_the_lane_is_not_wrong_way(small_grid):
+    """Wrong-way is no lane within 90 degrees: at exactly 90 degrees the lane is within."""
+    xy = np.array([100.0, -1.75])  # on the east-bound lane between the two junctions
+    ids, _s, h = small_grid.network.lanes_under(xy, margin=0.3)
+    assert len(ids) == 1 and h[0] == 0.0
+    ep = empty_episode(small_grid)
+    place(ep.ego, xy, np.pi / 2)
+    mon = InfractionMonitor(small_grid, ep.route, ep.ego)
+    assert mon.check_lane(ep.ego) == "ok"
+
+
+def test_progress_looks_30_m_ahead(small_grid):
+    """Progress projects onto the route from 5 m behind to 30 m ahead of where it stands."""
+    ego = stub_ego()
+    mon = InfractionMonitor(small_grid, hand_route(STRAIGHT), ego)
+    place(ego, (0.5, 0.0), 0.0)
+    assert mon.update_progress(ego) == pytest.approx(0.5)
+    place(ego, (31.0, 0.0), 0.0)
+    assert mon.update_progress(ego) == pytest.approx(30.0)  # the route up to 0.5 + 30 m: its vertex at 30 m
+    assert mon.update_progress(ego) == pytest.approx(31.0)  # caught up on the next step
+
+
+def test_progress_keeps_to_the_leg_of_a_hairpin_it_is_on(small_grid):
+    """Out 60 m along y = 0, 4 m across, back along y = 4 (124 m, vertices 1 m apart): at (12, 3) the
+    return leg, 112 m along the route, is nearer than the outward leg, but it is not where the ego is."""
+    out = [(float(x), 0.0) for x in range(61)]
+    across = [(60.0, float(y)) for y in range(1, 5)]
+    back = [(float(x), 4.0) for x in range(59, -1, -1)]
+    route = hand_route(out + across + back)
+    assert route.length == 124.0
+    ego = stub_ego()
+    mon = InfractionMonitor(small_grid, route, ego)
+    place(ego, (10.0, 0.0), 0.0)
+    assert mon.update_progress(ego) == pytest.approx(10.0)
+    place(ego, (12.0, 3.0), 0.0)
+    assert mon.update_progress(ego) == pytest.approx(12.0)

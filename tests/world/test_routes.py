@@ -211,3 +211,31 @@ def test_longest_route_runs_from_the_first_lanes_start_to_the_last_lanes_start()
           1, 0, 13.9)  # fmt: skip
     town = b.build(route_length=(10.0, 50.0))
     assert RoutePlanner(town).longest_route_length() == pytest.approx(30.0)
+
+
+def test_sampled_routes_keep_the_sampling_rules():
+    """A sampled route starts on a non-junction lane over 20 m long, from 5 m into it to 15 m short of
+    its end (5 m on a lane under 20 m of room), and ends on another non-junction lane, 30 to 80 % along
+    it; its length lies in the town's range, plus at most the goal lane. (Sampled here, not in a
+    fixture, so that mutmut's per-test selection sees this test reach ``sample``.)"""
+    town = get_town("city")
+    planner, rng = RoutePlanner(town), np.random.default_rng(11)
+    lo, hi = town.route_length
+    for route in (planner.sample(rng) for _ in range(8)):
+        start, goal = town.lane(route.lanes[0]), town.lane(route.lanes[-1])
+        assert not start.junction and start.length > 20.0
+        assert 5.0 <= route.start_s <= max(5.0, start.length - 15.0)
+        assert not goal.junction and route.lanes[-1] != route.lanes[0]
+        assert 0.3 * goal.length <= route.end_s <= 0.8 * goal.length
+        assert lo <= route.length <= hi + goal.length
+
+
+def test_sampling_with_no_route_in_range_raises():
+    """Lanes of 10, 20 and 40 m end to end: only the 40 m lane can start a route, and nothing follows it."""
+    b = TownBuilder("three")
+    xs = [0.0, 10.0, 30.0, 70.0]
+    chain(b, [np.array([[x0, 0.0], [x1, 0.0]]) for x0, x1 in zip(xs, xs[1:], strict=False)], ["a", "b", "c", "d"],
+          1, 0, 13.9)  # fmt: skip
+    town = b.build(route_length=(10.0, 50.0))
+    with pytest.raises(RuntimeError, match="town three: no route of 500-600 m found"):
+        RoutePlanner(town).sample(np.random.default_rng(0), (500.0, 600.0), tries=5)
