@@ -158,6 +158,7 @@ class PrivilegedAgent(PlanningAgent):
 
 
 ROUTE_LANES_BEHIND = 2  # route lanes before the expert's that may still carry the ego
+ROUTE_LANES_AHEAD = 2  # route lanes after the expert's always listed (a lane change's target on a long lane)
 
 
 def scene_for_ego(episode: Episode) -> SceneState:
@@ -168,11 +169,21 @@ def scene_for_ego(episode: Episode) -> SceneState:
     ego does; its index then lies past the lane the ego is on, and that lane would get no
     plan. The lanes a little before the expert's are added; plan still needs the route's
     path ahead of the ego to cross a section, so lanes behind the ego stay unplanned.
+
+    The scene lists the route lanes ahead up to 120 m counted as whole lane lengths, a lane
+    change's target after the whole lane it leaves; on a motorway lane of 587 m the route's
+    change to its neighbour (routes42-028, 14 m ahead) was left out, the plan ended at the
+    change and the car braked from 23 m/s for a path of one point. The next
+    ``ROUTE_LANES_AHEAD`` route lanes after the expert's are added too, after those the scene
+    gives (its first route lane in view sets the speed).
     """
     scene = episode.scene_state()
     i = episode.expert.i
-    before = episode.route.lanes[max(0, i - ROUTE_LANES_BEHIND) : i]
-    return replace(scene, route_lanes=np.concatenate([np.array(before, np.int32), scene.route_lanes]))
+    lanes = episode.route.lanes
+    before = [int(v) for v in lanes[max(0, i - ROUTE_LANES_BEHIND) : i]]
+    given = [int(v) for v in scene.route_lanes]
+    ahead = [int(v) for v in lanes[i : i + 1 + ROUTE_LANES_AHEAD] if int(v) not in given]
+    return replace(scene, route_lanes=np.array(before + given + ahead, np.int32))
 
 
 class PhpAgent(PlanningAgent):

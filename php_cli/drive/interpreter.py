@@ -41,8 +41,12 @@ the ego frame (x forward, y left, [m]). Output is a :class:`Trajectory` in the s
   target lane has an occupied section from ``change_gap_behind`` behind the ego to the
   change's end (:func:`lane_change_blocked`): a car beside the ego is on no planned section.
 
+- **Crossings** (with DLF). A junction lane off the route that crosses the path ahead, with
+  a car on it before or in the crossing, stops the car before the crossing
+  (:func:`crossing_stop`): the car is on no planned section until it is across the path.
+
 Stop reasons: ``""`` (no stop), ``"occupied"``, ``"short_path"``, ``"red_light"``,
-``"yellow_light"``, ``"lane_change"``; of several, the one that stops the car first.
+``"yellow_light"``, ``"lane_change"``, ``"crossing"``; of several, the one that stops the car first.
 """
 
 from __future__ import annotations
@@ -74,6 +78,8 @@ class InterpreterConfig:
     yellow_decel: float = 4.0  # a yellow stops the car when it can stop before the line braking at most this [m/s^2]
     change_offset: float = 1.5  # a chain link this far across its lane's direction is a lane change [m]
     change_gap_behind: float = 10.0  # a lane change waits for the target lane free from this behind the ego on [m]
+    cross_width: float = 2.5  # a junction lane whose centre comes this near the path crosses it [m]
+    cross_margin: float = 2.5  # a crossing car's half length: kept before the crossing's nearest point [m]
     occupancy_lateral: float = 2.5  # planned sections off the chain count for occupancy within this of the path [m]
     speed_factor: float = 0.9  # target speed / predicted speed limit
     a_lat: float = 2.5  # lateral acceleration allowed in curves [m/s^2]
@@ -289,6 +295,7 @@ def interpret(
     limit = float(label.speed) * cfg.speed_factor
     if len(points) <= 1:
         return _short_path(points, limit, cfg)
+    points, tangents = with_lane_behind(points, tangents, label, sec, order)
 
     path = from_ego(smooth(hermite(points, tangents, cfg.spacing / 2), cfg), cfg)
     profile = speed_profile(path, limit, cfg)
@@ -300,8 +307,10 @@ def interpret(
     near[order] = s[order] >= 0
     counts = near & (sec.dir if dlf else np.ones_like(near))
     occupied = counts & sec.occupied
-    if occupied.any():
-        s_occ = float(s[occupied].min())
+    s_occ = float(s[occupied].min()) if occupied.any() else math.inf
+    if dlf:
+        s_occ = min(s_occ, occupied_past_end(label, path, sec, cfg))
+    if s_occ < math.inf:
         free_before = near & ~sec.occupied & (s < s_occ)
         rear = float(s[free_before].max()) if free_before.any() else cfg.ego_front
         if not dlf or rear - cfg.ego_front <= stopping_horizon(ego_speed, cfg):
@@ -312,6 +321,12 @@ def interpret(
         change = lane_change_blocked(label, path, sec, order, cfg)
         if change is not None:
             stops.append((change, "lane_change"))
+
+    # Crossing junction lanes (with DLF): a car on its way across the path, not on it yet.
+    if dlf:
+        cross = crossing_stop(label, path, cfg)
+        if cross is not None and cross - cfg.ego_front <= stopping_horizon(ego_speed, cfg):
+            stops.append((max(0.0, cross - cfg.ego_front - cfg.standoff - cfg.cross_margin), "crossing"))
 
     # Lights: stop before the line where the path enters a junction, until the front is past it.
     if label.signal in (SIGNAL_RED, SIGNAL_YELLOW):
@@ -327,6 +342,56 @@ def interpret(
         return Trajectory(path, float(profile[0]), False, "", math.inf, profile)
     stop_at, reason = min(stops)
     return Trajectory(path, float(profile[0]), True, reason, stop_at, profile)
+
+
+def occupied_past_end(label: DoubleEdgeLabel, path: np.ndarray, sec: _Sections, cfg: InterpreterConfig) -> float:
+    """Arc length [m] (beyond the path's end) of the nearest occupied section of a planned lane that lies
+    past the path's end, within ``occupancy_lateral`` of its straight continuation and
+    ``destination_radius`` of it; inf if none.
+
+    The plan ends at the route's end (and 40 m ahead), and a car standing just past it is on no
+    planned section: the car drove to the end at 10 m/s into the queue standing there (long-005).
+    """
+    nh = label.points.shape[1] // 2
+    lanes = np.unique(sec.lane)
+    if not len(lanes) or len(path) < 2:
+        return math.inf
+    occ = ((label.occ[lanes, :nh] == 0) | (label.occ[lanes, nh:] == 0)).reshape(-1)
+    if not occ.any():
+        return math.inf
+    mids = ((label.points[lanes, :nh] + label.points[lanes, nh:]).astype(float) / 2).reshape(-1, 2)[occ]
+    u = path[-1] - path[-2]
+    u = u / max(float(np.linalg.norm(u)), 1e-9)
+    d = mids - path[-1]
+    ahead, lat = d @ u, np.abs(d[:, 0] * u[1] - d[:, 1] * u[0])
+    past = (ahead >= 0) & (ahead <= cfg.destination_radius) & (lat <= cfg.occupancy_lateral)
+    return float(geo.cumulative_length(path)[-1] + ahead[past].min()) if past.any() else math.inf
+
+
+def with_lane_behind(
+    points: np.ndarray, tangents: np.ndarray, label: DoubleEdgeLabel, sec: _Sections, order: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The path's points (n, 2) [m] and directions, after the first chained section's own lane's sections
+    back to the first one behind the ego (x <= 0) when the chain starts ahead of it.
+
+    The labeller plans sections from the ego's progress on, so the first lies up to a section spacing
+    ahead, and the path is extended back to the ego's foot from it: straight along its direction,
+    which on a tight curve lay 1.6 m aside of the lane, and the MPC steered the car there, into the
+    car on the lane beside (long-008, a two-lane U-turn). The lane's unplanned sections before it
+    are where the lane runs.
+    """
+    if not len(order) or points[0, 0] <= 0.0 or sec.k[order[0]] == 0:
+        return points, tangents
+    nh = label.points.shape[1] // 2
+    lane, k0 = int(sec.lane[order[0]]), int(sec.k[order[0]])
+    left, right = label.points[lane, :k0].astype(float), label.points[lane, nh : nh + k0].astype(float)
+    mid = (left + right) / 2
+    across = left - right
+    t = np.stack([across[:, 1], -across[:, 0]], axis=-1)
+    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-9)
+    behind = np.flatnonzero(mid[:, 0] <= 0.0)
+    first = int(behind[-1]) if len(behind) else 0
+    return np.vstack([mid[first:], points]), np.vstack([t[first:], tangents])
 
 
 def with_destination(
@@ -411,21 +476,68 @@ def lane_change_blocked(
     link's start (where the path leaves the lane) until that stretch is free. Once the ego is past
     the link's start the chain no longer holds it and the change goes on.
     """
-    if len(order) < 2:
+    if not len(order):
         return None
     pts, tan, lane = sec.mid[order], sec.tangent[order], sec.lane[order]
-    d = pts[1:] - pts[:-1]
-    across = np.abs(tan[:-1, 0] * d[:, 1] - tan[:-1, 1] * d[:, 0])
-    links = np.flatnonzero((lane[1:] != lane[:-1]) & (across > cfg.change_offset))
-    if not len(links):
-        return None
-    i = int(links[0])
-    (s_start, s_end), _ = along(path, pts[i : i + 2])
+    # The ego starts the chain: a first section across from it (along the bisector of the ego's
+    # heading and the section's direction, so a turn's first section is not) is a change from
+    # the ego's lane, to be waited for where the ego is (routes42-028: the plan had left the
+    # ego's lane for the next one and the car steered into the car beside it there).
+    bis = np.array([1.0, 0.0]) + tan[0]
+    bis /= max(float(np.linalg.norm(bis)), 1e-9)
+    if abs(float(bis[0] * pts[0, 1] - bis[1] * pts[0, 0])) > cfg.change_offset:
+        s_start, s_end = 0.0, float(along(path, pts[:1])[0][0])
+        target = int(lane[0])
+    else:
+        d = pts[1:] - pts[:-1]
+        across = np.abs(tan[:-1, 0] * d[:, 1] - tan[:-1, 1] * d[:, 0])
+        links = np.flatnonzero((lane[1:] != lane[:-1]) & (across > cfg.change_offset))
+        if not len(links):
+            return None
+        i = int(links[0])
+        (s_start, s_end), _ = along(path, pts[i : i + 2])
+        target = int(lane[i + 1])
     nh = label.points.shape[1] // 2
-    target = int(lane[i + 1])
     mids = (label.points[target, :nh] + label.points[target, nh:]).astype(float) / 2
     occupied = (label.occ[target, :nh] == 0) | (label.occ[target, nh:] == 0)
     s_t, _ = along(path, mids)
     if not np.any(occupied & (s_t >= -cfg.change_gap_behind) & (s_t <= s_end)):
         return None
     return max(0.0, float(s_start))
+
+
+def crossing_stop(label: DoubleEdgeLabel, path: np.ndarray, cfg: InterpreterConfig) -> float | None:
+    """Arc length along the path [m] where the nearest occupied crossing begins, or None.
+
+    A junction (int = 1) lane with no planned section crosses the path where its centre line
+    (the sections' midpoints, joined every metre) comes within ``cross_width`` of it; the
+    crossing begins at the least arc length of those points. An occupied section of that lane
+    up to the crossing's last point is a car on its way across, or in it: Eq. 10 sees it only
+    once it covers a planned section, which for a car turning across the path, or along it
+    towards the ego, is too late to stop (long-002: a left turner from the opposite approach).
+    A crossing that begins behind the front bumper is not the car's to wait for: it clears it.
+    A lane that ends on the path merges into it and does not cross it: its cars become leaders
+    on planned sections, and waiting for a stream of them held the car inside a junction, where
+    cars crossing behind its front drove into it (routes42-029).
+    """
+    nh = label.points.shape[1] // 2
+    planned = ((label.plan[:, :nh] == 1) & (label.plan[:, nh:] == 1)).any(axis=1)
+    lanes = np.flatnonzero(np.asarray(label.valid, bool) & (label.int == 1) & ~planned)
+    best = None
+    for i in lanes:
+        occupied = np.flatnonzero((label.occ[i, :nh] == 0) | (label.occ[i, nh:] == 0))
+        if not len(occupied):
+            continue
+        mids = (label.points[i, :nh] + label.points[i, nh:]).astype(float) / 2
+        cum = geo.cumulative_length(mids)
+        if cum[-1] <= 0:
+            continue
+        u = np.append(np.arange(0.0, cum[-1], cfg.spacing), cum[-1])
+        s, lat = along(path, geo.interpolate(mids, u))
+        close = lat <= cfg.cross_width
+        if not close.any() or close[-1] or occupied[0] > np.interp(u[close].max(), cum, np.arange(nh)):
+            continue  # no crossing, a lane merging into the path (its cars become leaders), or the car is across
+        start = float(s[close].min())
+        if start > cfg.ego_front and (best is None or start < best):
+            best = start
+    return best

@@ -84,3 +84,17 @@ def test_make_agent_rejects_what_it_cannot_build():
         make_agent("php")
     with pytest.raises(ValueError, match="hz"):
         make_agent("privileged", hz=0.0)
+
+
+def test_the_privileged_agent_sees_a_lane_change_on_a_long_lane_as_planned():
+    # routes42-028 (motorway) starts 296 m into lane 0, 587 m long, and changes to its neighbour
+    # lane 1 before going on to lane 7. The scene counts route lanes ahead by whole lane lengths
+    # (-296 + 587 = 291 m > its 120 m horizon) and lists lane 0 alone; the ego's scene adds the
+    # two route lanes after the expert's: 0, then 1 and 7.
+    from php_cli.evaluate.closed_loop import EvalConfig
+    from php_cli.evaluate.suites import load_suite
+
+    entry = load_suite("routes42").routes[84]
+    ep = Episode(get_town(entry.town), entry.seed, EvalConfig().episode_config(), route=entry.build_route())
+    assert ep.scene_state().route_lanes.tolist() == [0]
+    assert scene_for_ego(ep).route_lanes.tolist() == [0, 1, 7]

@@ -273,3 +273,104 @@ def test_a_lane_change_waits_while_a_car_is_beside_the_ego_on_the_target_lane(ca
     if reason:
         assert traj.stop_distance == pytest.approx(40.0 / 3, abs=0.1)  # arc length on the smoothed S-curve
     assert interpret(label, 5.0, dlf=False).reason == ""  # row C: Eq. 10 as the paper writes it
+
+
+@pytest.mark.parametrize(
+    ("car", "speed", "reason"),
+    [
+        (2, 10.0, "crossing"),  # y = -11.1, on its way to the crossing: stop before it
+        (4, 10.0, "crossing"),  # y = -2.2, in it (not on a planned section)
+        (8, 10.0, ""),  # y = 15.6, across already
+        (2, 5.0, ""),  # the crossing's start, 17.6 m ahead of the front, lies beyond the 9.17 m horizon at 5 m/s
+    ],
+)
+def test_a_car_on_a_junction_lane_that_crosses_the_path_stops_the_car_before_the_crossing(car, speed, reason):
+    # A junction lane along +y at x = 20 (y from -20 to 20, sections every 40/9 = 4.44 m, k = 2 at
+    # y = -11.1, k = 8 at y = 15.6) crosses the planned lane. Its centre lies within 2.5 m of the path
+    # for |y| <= 2.5 (up to k = 22.5 / 4.44 = 5.06), all at arc length 20: the car's front stops
+    # 1.5 m (standoff) + 2.5 m (a crossing car's half length) before it, its centre at
+    # 20 - 2.4 - 1.5 - 2.5 = 13.6. Eq. 10 sees that car only once it covers a planned section (long-002).
+    occ = np.ones(NH, np.uint8)
+    occ[car] = 0
+    cross = {"centre": [[20.0, -20.0], [20.0, 20.0]], "int": 1, "dir": 0, "plan": 0, "occ": occ}
+    label = make_label([{"centre": straight(0.0), "plan": AHEAD}, cross])
+    traj = interpret(label, speed)
+    assert traj.reason == reason
+    if reason:
+        assert traj.stop_distance == pytest.approx(13.6, abs=1e-6)
+    assert interpret(label, speed, dlf=False).reason == ""  # row C: Eq. 10 as the paper writes it
+    cross["plan"] = (np.linspace(-20, 20, NH) >= 0).astype(np.uint8)  # a route lane: Eq. 10's own business
+    assert interpret(make_label([{"centre": straight(0.0), "plan": AHEAD}, cross]), speed).reason == ""
+
+
+@pytest.mark.parametrize(("car", "reason"), [(3, "lane_change"), (1, "")])
+def test_a_chain_that_starts_on_the_lane_beside_the_ego_is_a_lane_change_from_where_the_ego_is(car, reason):
+    # The plan has left the ego's lane (y = 0, no planned section) for the left one (y = 3.5) from
+    # x = 6.67 on, as when the route's change lies behind the ego's progress (routes42-028, where the
+    # car steered into the car beside it). The first section lies 3.5 m across from the ego along
+    # the bisector of the two headings (+x): a change, waited for at the ego (stop distance 0) while
+    # the target lane has a car from 10 m behind the ego to that section (x = 0 is; x = -13.3 is not).
+    x = sections_x()
+    occ = np.ones(NH, np.uint8)
+    occ[car] = 0
+    label = make_label(
+        [{"centre": straight(0.0), "plan": 0}, {"centre": straight(3.5), "plan": (x >= 6).astype(np.uint8), "occ": occ}]
+    )
+    traj = interpret(label, 5.0)
+    assert (traj.reason, traj.stop_distance) == ((reason, 0.0) if reason else ("", math.inf))
+
+
+def test_the_first_section_of_a_turn_is_not_a_lane_change():
+    # A left turn of radius 10 m over 180 degrees: sections every 31.4 / 9 = 3.49 m (0.349 rad). The
+    # first planned one, k = 2 at (6.43, 2.34), lies 2.34 m left of the ego's heading but on the
+    # chord of the arc, which is the bisector of the two headings: 0 m across, no change, and the
+    # car at k = 1 (on no planned section) does not stop it.
+    occ = np.ones(NH, np.uint8)
+    occ[1] = 0
+    plan = (np.arange(NH) >= 2).astype(np.uint8)
+    traj = interpret(make_label([{"centre": arc(10.0, 180.0), "plan": plan, "occ": occ}]), 5.0)
+    assert traj.reason == ""
+
+
+def test_a_junction_lane_that_ends_on_the_path_merges_and_does_not_stop_the_car():
+    # The crossing lane of the test above cut at the path: from y = -20 to 0 at x = 20, its end on
+    # the path. It merges into the path (its cars become leaders on planned sections); waiting for
+    # a stream of them held the car inside a junction, where cars crossing behind its front drove
+    # into it (routes42-029). The car at k = 2 (y = -20 + 2 * 20 / 9 = -15.6) does not stop it.
+    occ = np.ones(NH, np.uint8)
+    occ[2] = 0
+    merge = {"centre": [[20.0, -20.0], [20.0, 0.0]], "int": 1, "dir": 0, "plan": 0, "occ": occ}
+    assert interpret(make_label([{"centre": straight(0.0), "plan": AHEAD}, merge]), 10.0).reason == ""
+
+
+def test_a_chain_that_starts_ahead_on_a_curve_is_extended_back_along_the_lane():
+    # The labeller plans from the ego's progress on, so the first planned section can lie a section
+    # spacing ahead. On the 10 m left turn above, with k = 2 at (6.43, 2.34) the first planned one,
+    # the straight extension back along its direction (40 degrees) passes 6.43 sin 40 - 2.34 cos 40
+    # = 2.34 m from the ego, and the car steered towards it (long-008, into the car beside). The
+    # lane's own sections k = 1 at (10 sin 20, 10 (1 - cos 20)) = (3.42, 0.60) and k = 0 at the ego
+    # carry the path back: it starts at the ego and passes within 0.6 m of k = 1 (the 2 m Gaussian
+    # smoothing cuts the 10 m curve, 0.49 m here).
+    plan = (np.arange(NH) >= 2).astype(np.uint8)
+    traj = interpret(make_label([{"centre": arc(10.0, 180.0), "plan": plan}]), 5.0)
+    assert np.hypot(*traj.path[0]) < 0.05
+    assert np.hypot(*(traj.path - [3.42, 0.60]).T).min() < 0.6
+
+
+@pytest.mark.parametrize(("car", "reason"), [(7, "occupied"), (8, "")])
+def test_a_car_just_past_the_end_of_the_plan_stops_the_car(car, reason):
+    # The plan ends at x = 20 (sections k = 3..6 at x = 0 .. 20 planned), as at the route's end; a car
+    # past it is on no planned section, and the car drove into the queue standing there (long-005).
+    # An occupied section of the planned lane within 8 m past the path's end counts: k = 7 at x = 26.7
+    # (6.7 m past) stops the car behind the last free planned section, x = 20, its centre at
+    # 20 - 2.4 - 1.5 = 16.1 (17.6 m from the front, within the 21.7 m horizon at 10 m/s); k = 8 at
+    # x = 33.3 (13.3 m past) does not.
+    x = sections_x()
+    occ = np.ones(NH, np.uint8)
+    occ[car] = 0
+    label = make_label([{"centre": straight(0.0), "plan": ((x >= 0) & (x <= 21)).astype(np.uint8), "occ": occ}])
+    traj = interpret(label, 10.0)
+    assert traj.reason == reason
+    if reason:
+        assert traj.stop_distance == pytest.approx(16.1, abs=1e-6)
+    assert interpret(label, 10.0, dlf=False).reason == ""
