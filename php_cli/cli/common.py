@@ -85,6 +85,11 @@ overwrite_option = click.option("--overwrite", is_flag=True, help="Replace a non
 resume_option = click.option("--resume", is_flag=True, help="Continue a run that stopped; keep what it finished.")
 
 
+def _option_label(param: click.Parameter | None) -> str:
+    """The option's long name, for a one-line error ("value" outside a command)."""
+    return max(param.opts, key=len) if param is not None else "value"
+
+
 class AtLeast(click.ParamType):
     """A whole number >= ``low``; a bad one is a one-line error naming the option (exit 2)."""
 
@@ -94,7 +99,7 @@ class AtLeast(click.ParamType):
         self.low = low
 
     def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> int:
-        option = max(param.opts, key=len) if param is not None else "value"
+        option = _option_label(param)
         try:
             number = value if isinstance(value, int) and not isinstance(value, bool) else int(str(value), 10)
         except ValueError:
@@ -110,7 +115,7 @@ class OpenUnit(click.ParamType):
     name = "float"
 
     def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> float:
-        option = max(param.opts, key=len) if param is not None else "value"
+        option = _option_label(param)
         try:
             number = float(value)
         except (TypeError, ValueError):

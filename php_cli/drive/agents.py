@@ -240,6 +240,7 @@ def make_agent(
     dlf: bool = True,
     predictor=None,
     config: AgentConfig | None = None,
+    min_score: float | None = None,
 ) -> Agent:
     """An agent of ``kind`` (``php`` | ``privileged`` | ``autopilot``).
 
@@ -249,6 +250,7 @@ def make_agent(
     :param dlf: late fusion on (Table IV row D) or off (row C)
     :param predictor: a ready Predictor for the php agent instead of a checkpoint (benchmarks, tests)
     :param config: everything else; its ``hz`` and ``dlf`` are replaced by the arguments
+    :param min_score: the php agent's lane existence cut-off in place of the checkpoint's
     """
     if kind not in AGENT_KINDS:
         raise ValueError(f"unknown agent {kind!r}; choose one of {', '.join(AGENT_KINDS)}")
@@ -266,6 +268,8 @@ def make_agent(
         from php_cli.model.inference import Predictor  # torch only for the agent that needs it
 
         predictor = Predictor.load(checkpoint, device=device)
+    if min_score is not None:
+        predictor.min_score = float(min_score)
     return PhpAgent(predictor, cfg)
 
 

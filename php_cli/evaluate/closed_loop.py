@@ -69,10 +69,8 @@ class AgentSpec:
         """The agent (``php_cli.drive.agents.make_agent``; a bad checkpoint raises its CheckpointError)."""
         from php_cli.drive.agents import make_agent
 
-        agent = make_agent(self.kind, checkpoint=self.checkpoint, device=self.device, hz=self.hz, dlf=self.dlf)
-        if self.min_score is not None and hasattr(agent, "predictor"):
-            agent.predictor.min_score = float(self.min_score)
-        return agent
+        return make_agent(self.kind, checkpoint=self.checkpoint, device=self.device, hz=self.hz, dlf=self.dlf,
+                          min_score=self.min_score)  # fmt: skip
 
 
 @dataclass
