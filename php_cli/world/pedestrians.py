@@ -19,6 +19,9 @@ from php_cli.world.town import Crosswalk, Town
 START_WINDOW = 3.0  # walkers only step off the kerb in the first seconds of the walk signal [s]
 STEP_LOOK = 0.5  # a walker looks this far ahead of its feet before stepping on [m]
 STEP_CLEARANCE = 0.5  # ... and holds while a vehicle's body is this close to that spot [m]
+STEP_CANDIDATES = (
+    8.0  # only vehicles within this (|dx| + |dy|) of the walker are checked: a car's half diagonal is 2.5 [m]
+)
 
 
 def clearance_to_bodies(point: np.ndarray, vehicles: list) -> float:
@@ -106,7 +109,9 @@ class Pedestrians:
                 self._started[cw.id] = False
         for w in self.walkers:
             near = [
-                v for v in vehicles if abs(v.position[0] - w.position[0]) + abs(v.position[1] - w.position[1]) < 8.0
+                v
+                for v in vehicles
+                if abs(v.position[0] - w.position[0]) + abs(v.position[1] - w.position[1]) < STEP_CANDIDATES
             ]
             w.step(dt, near)
         self.walkers = [w for w in self.walkers if not w.done and np.linalg.norm(w.position - ego_xy) < 200.0]
