@@ -70,6 +70,7 @@ class TrainConfig:
     val_frames: int = 0  # validation frames (0: all of --val)
     amp: bool = True  # bfloat16 autocast on CUDA (ignored on CPU)
     stop_after: int = 0  # end this process after this many steps, as if interrupted (0: run to the end)
+    init: str = ""  # a checkpoint whose weights (and network config) start the run: fine-tuning ("" = from scratch)
     model: ModelConfig = field(default_factory=ModelConfig)  # the preset's, with --set model.KEY=VALUE over it
 
     def validate(self) -> TrainConfig:
@@ -206,6 +207,23 @@ def _score(val: dict) -> float:
 # -- the run ----------------------------------------------------------------------------------
 
 
+def _init_config(path: Path, state: dict[str, Any], asked: ModelConfig) -> ModelConfig:
+    """The network config of the checkpoint a run starts from, with the loss weights the run asks for.
+
+    The architecture must be the checkpoint's (its weights are loaded strictly); the loss is the
+    run's own (``--set model.loss.*``), and ``--no-hef`` / ``--no-tgp`` must agree with it.
+    """
+    try:
+        cfg = ModelConfig.from_dict(dict(state["model_config"]))
+    except (KeyError, TypeError, ValueError) as e:
+        raise CheckpointError(path, f"has an unreadable model config ({e})") from e
+    for switch in ("hef", "tgp"):
+        if getattr(cfg, switch) != getattr(asked, switch):
+            on = "on" if getattr(cfg, switch) else "off"
+            raise CheckpointError(path, f"was trained with {switch} {on}; give the same --{switch}/--no-{switch}")
+    return replace(cfg, loss=asked.loss)
+
+
 def prepare_run_dir(out: Path, *, resume: bool, overwrite: bool) -> None:
     """Refuse a non-empty ``out`` unless resuming or overwriting (checked before any work)."""
     if out.exists() and not out.is_dir():
@@ -239,14 +257,21 @@ def train(
     resumed = load_checkpoint(out / "last.pt") if resume else None
     if resumed is not None:
         model_cfg = ModelConfig.from_dict(dict(resumed["model_config"]))
+    start = load_checkpoint(cfg.init) if cfg.init and resumed is None else None
+    if start is not None:  # the starting network's architecture, with this run's hef / tgp switches checked
+        model_cfg = _init_config(Path(cfg.init), start, model_cfg)
     train_sets = open_datasets(datasets)
     label_cfg: LabelConfig = train_sets[0].config
     cameras = tuple(c for c in train_sets[0].camera_names)
-    if resumed is not None:
-        if (model_cfg.nd, model_cfg.np) != (label_cfg.nd, label_cfg.np):
+    if resumed is not None or start is not None:
+        source = out / "last.pt" if resumed is not None else Path(cfg.init)
+        if (model_cfg.nd, model_cfg.np, tuple(model_cfg.bev_range)) != (
+            label_cfg.nd, label_cfg.np, tuple(label_cfg.bev_range)
+        ):  # fmt: skip
             raise CheckpointError(
-                out / "last.pt",
-                f"has N_d x N_p {model_cfg.nd}x{model_cfg.np}, the datasets label {label_cfg.nd}x{label_cfg.np}",
+                source,
+                f"has N_d x N_p {model_cfg.nd}x{model_cfg.np} over BEV {list(model_cfg.bev_range)}, the datasets "
+                f"label {label_cfg.nd}x{label_cfg.np} over {list(label_cfg.bev_range)}",
             )
     else:
         model_cfg = replace(
@@ -303,6 +328,11 @@ def train(
         except (KeyError, ValueError, RuntimeError) as e:
             raise CheckpointError(out / "last.pt", f"cannot resume from it ({e})") from e
         step, best = int(resumed["step"]), float(resumed.get("best", -math.inf))
+    elif start is not None:
+        try:
+            model.load_state_dict(start["model"])
+        except (KeyError, ValueError, RuntimeError) as e:
+            raise CheckpointError(Path(cfg.init), f"its weights do not fit its own network config ({e})") from e
 
     net = model
     if world > 1:

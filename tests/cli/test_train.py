@@ -103,3 +103,40 @@ def test_a_non_empty_run_folder_needs_overwrite(data, tmp_path):
     (out / "notes.txt").write_text("keep me")
     one_line_error(run(data / "lab10", "-o", out, *TINY), "--overwrite")
     assert (out / "notes.txt").read_text() == "keep me"
+
+
+def _weights(path):
+    import torch
+
+    state = torch.load(path, map_location="cpu", weights_only=True)["model"]
+    # batch-norm statistics move with the batch whatever the learning rate: parameters only
+    return {k: v for k, v in state.items() if "running_" not in k and "num_batches" not in k}
+
+
+def test_init_starts_the_run_from_the_checkpoints_weights(data, tmp_path):
+    first = tmp_path / "first"
+    assert run(data / "lab10", "-o", first, *TINY, "--warmup-steps", "0").exit_code == 0
+    # another seed, and a learning rate so small that one step moves no weight measurably:
+    # what the fine-tuned run holds after its step is where it started
+    tuned, scratch = tmp_path / "tuned", tmp_path / "scratch"
+    slow = ["--seed", "5", "--lr", "1e-12", "--warmup-steps", "0"]
+    r = run(data / "lab10", "-o", tuned, *TINY, *slow, "--init", first / "last.pt")
+    assert r.exit_code == 0, r.output
+    assert run(data / "lab10", "-o", scratch, *TINY, *slow).exit_code == 0
+    a, b, c = _weights(first / "last.pt"), _weights(tuned / "last.pt"), _weights(scratch / "last.pt")
+    assert max(float((a[k].float() - b[k].float()).abs().max()) for k in a) < 1e-6
+    assert max(float((a[k].float() - c[k].float()).abs().max()) for k in a) > 1e-3  # seed 5 from scratch differs
+    assert json.loads((tuned / "config.json").read_text())["train_config"]["init"] == str(first / "last.pt")
+
+
+def test_init_refuses_a_bad_or_unfitting_checkpoint_and_writes_nothing(data, tmp_path):
+    first = tmp_path / "first"
+    assert run(data / "lab10", "-o", first, *TINY).exit_code == 0
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes((first / "last.pt").read_bytes()[:1000])
+    out = tmp_path / "run"
+    one_line_error(run(data / "lab10", "-o", out, *TINY, "--init", bad), str(bad), "truncated")
+    one_line_error(run(data / "lab", "-o", out, *TINY, "--init", first / "last.pt"), "10x10", "30x20")
+    one_line_error(run(data / "lab10", "-o", out, *TINY, "--no-hef", "--init", first / "last.pt"), "hef on")
+    one_line_error(run(data / "lab10", "-o", out, *TINY, "--init", tmp_path / "none.pt"), "none.pt", "no such")
+    assert not out.exists()
