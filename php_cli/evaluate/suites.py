@@ -11,7 +11,7 @@ The package ships three suites, made by :func:`generate_suite` (deterministic; r
 
 - ``short``: 32 routes of 70-300 m through junctions of the held-out ``city``;
 - ``long``: 10 routes of 1-2 km in ``city``;
-- ``routes42``: 42 routes over the nine training towns, each under 3 weathers, stored
+- ``routes42``: 42 routes over the nine training towns of v1 (``ROUTES42_TOWNS``), each under 3 weathers, stored
   as 126 route runs (the suite's DS is the mean over the 126).
 
 Seeds are ``SEED_BASE[name] + k`` (10**9 and up). ``php gen-data`` simulates episode i
@@ -38,7 +38,7 @@ import numpy as np
 
 from php_cli.sensors.weather import WEATHERS
 from php_cli.world.routes import Route, RoutePlanner
-from php_cli.world.towns import TOWN_NAMES, eval_towns, get_town, train_towns
+from php_cli.world.towns import TOWN_NAMES, eval_towns, get_town
 
 FORMAT = "php-route-suite"
 FORMAT_VERSION = 1  # of the file layout (SUITE_SCHEMA); a suite's own version is its "version"
@@ -223,6 +223,12 @@ class SuiteSpec:
     description: str
 
 
+# The training towns routes42 v1 was made over: a town added later joins a new version of the
+# suite, never silently changes the published one.
+ROUTES42_TOWNS = ("highway", "motorway", "twoway_village", "figure8", "countryside", "suburb",
+                  "roundabout_town", "tjunctions", "mixed")  # fmt: skip
+
+
 def suite_specs() -> dict[str, SuiteSpec]:
     city = tuple(eval_towns())
     return {
@@ -230,7 +236,7 @@ def suite_specs() -> dict[str, SuiteSpec]:
                            "32 routes of 70-300 m through junctions of the held-out town (Town05 Short)"),
         "long": SuiteSpec("long", city, 10, (1000.0, 2000.0), 1, True,
                           "10 routes of 1-2 km in the held-out town (Town05 Long)"),
-        "routes42": SuiteSpec("routes42", tuple(train_towns()), 42, None, 3, False,
+        "routes42": SuiteSpec("routes42", ROUTES42_TOWNS, 42, None, 3, False,
                               "42 routes over the training towns, each under 3 weathers: 126 route runs "
                               "(CARLA 42 Routes)"),
     }  # fmt: skip

@@ -50,7 +50,10 @@ def test_routes42_is_42_training_routes_under_3_weathers_each(loaded):
         routes.setdefault((r.town, r.seed, r.lanes, r.start_s, r.end_s), set()).add(r.weather)
     assert len(routes) == 42
     assert all(len(w) == 3 for w in routes.values())
-    assert {key[0] for key in routes} == set(train_towns())
+    # v1's nine training towns, all of them (downtown came later)
+    nine = {"highway", "motorway", "twoway_village", "figure8", "countryside", "suburb", "roundabout_town",
+            "tjunctions", "mixed"}  # fmt: skip
+    assert {key[0] for key in routes} == nine and nine < set(train_towns())
 
 
 def test_seeds_are_outside_what_gen_data_uses_by_default(loaded):

@@ -1,4 +1,4 @@
-"""The towns: nine training maps and the held-out ``city``, built on demand and cached.
+"""The towns: ten training maps and the held-out ``city``, built on demand and cached.
 
 Each town is a module-level ``build`` function (one module per town or a few related
 ones) returning a :class:`~php_cli.world.town.Town`; :func:`get_town` builds a town once
@@ -26,6 +26,7 @@ BUILDERS: dict[str, Callable[[], Town]] = {
     "tjunctions": urban.tjunctions,
     "mixed": urban.mixed,
     "city": city.build,
+    "downtown": urban.downtown,
 }
 
 TOWN_NAMES: list[str] = list(BUILDERS)

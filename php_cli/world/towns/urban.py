@@ -106,3 +106,30 @@ def mixed() -> Town:
     lay.edge("P2", "U2", **side)
     lay.build()
     return b.build(route_length=(200.0, 600.0))
+
+
+def downtown() -> Town:
+    """A 2x3 grid of signalised 4-way junctions (two-way 2+2 roads, crosswalks); outer arms looped or U-turned."""
+    b = TownBuilder("downtown", description=downtown.__doc__)
+    lay = Layout(b)
+    dx, dy, out = 160.0, 140.0, 80.0  # junction spacing east and north, loop offset [m]
+    road = {"lanes": 2, "back": 2, "speed": CITY, "radius": 30.0}
+    for i in range(2):
+        for k in range(3):
+            lay.node(f"J{i}{k}", (i * dx, k * dy), "signalised", 14.0, crosswalks=True)
+    lay.node("UW", (-out - 140.0, 2 * dy), "uturn")
+    lay.node("UE", (dx + out + 140.0, 0.0), "uturn")
+    for k in range(3):
+        lay.edge(f"J0{k}", f"J1{k}", **road)
+    for i in range(2):
+        for k in range(2):
+            lay.edge(f"J{i}{k}", f"J{i}{k + 1}", **road)
+    top = 2 * dy
+    lay.edge("J00", "J10", via=[(0.0, -out), (dx, -out)], **road)
+    lay.edge("J02", "J12", via=[(0.0, top + out), (dx, top + out)], **road)
+    lay.edge("J00", "J01", via=[(-out, 0.0), (-out, dy)], **road)
+    lay.edge("J11", "J12", via=[(dx + out, dy), (dx + out, top)], **road)
+    lay.edge("J02", "UW", **road)
+    lay.edge("J10", "UE", **road)
+    lay.build()
+    return b.build(route_length=(200.0, 600.0))
