@@ -82,6 +82,10 @@ class ConflictMap:
                 for b in range(a + 1, len(ps)):
                     sa, sb = merge_point(recs[ps[a]], recs[ps[b]])
                     self._add(ps[a], sa, ps[b], sb, merge=True, exits=(recs[ps[a]].length, recs[ps[b]].length))
+        # The merges alone, in by_lane's order: the leader search looks at nothing else.
+        self.merging: dict[int, list[Conflict]] = {
+            lane: [c for c in cs if c.merge] for lane, cs in self.by_lane.items() if any(c.merge for c in cs)
+        }
 
     def _group(self, rec) -> int | None:
         """Signal group of the approach feeding a connector."""

@@ -20,6 +20,7 @@ connectors see each other only once they are on the same lane):
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,6 +75,7 @@ class LanePath:
     _poly: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     _starts: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     _cum: np.ndarray | None = field(default=None, repr=False)
+    _lists: tuple[list[float], list[float], list[float]] | None = field(default=None, repr=False)
 
     def polyline(self, town: Town, count: int = 6) -> tuple[np.ndarray, np.ndarray]:
         """Centre polyline of the next ``count`` lanes from the start of ``lanes[0]``, and each lane's start offset [m]."""
@@ -89,28 +91,36 @@ class LanePath:
             self._starts = np.array(starts)
             self._key = key
             self._cum = None
+            self._lists = None
         return self._poly, self._starts
 
-    def point_at(self, town: Town, s: float) -> np.ndarray:
-        """Point of the path's centre line at ``s`` [m] (measured like ``self.s``)."""
+    def _arc(self, town: Town) -> tuple[np.ndarray, np.ndarray, tuple[list[float], list[float], list[float]]]:
+        """The polyline, its arc length at each vertex [m], and both as plain lists (cum, x, y), all kept
+        as long as the polyline itself."""
         poly, _ = self.polyline(town)
         if self._cum is None or len(self._cum) != len(poly):
             self._cum = geo.cumulative_length(poly)
-        return np.array([np.interp(s, self._cum, poly[:, 0]), np.interp(s, self._cum, poly[:, 1])])
+            self._lists = None
+        if self._lists is None:
+            self._lists = (self._cum.tolist(), poly[:, 0].tolist(), poly[:, 1].tolist())
+        return poly, self._cum, self._lists
+
+    def point_at(self, town: Town, s: float) -> tuple[float, float]:
+        """Point (x, y) [m] of the path's centre line at ``s`` [m] (measured like ``self.s``), clamped
+        to the ends: ``np.interp`` on the vertices, as plain floats."""
+        return geo.interp_xy(*self._arc(town)[2], s)
 
     def window(self, town: Town, s0: float, s1: float) -> tuple[np.ndarray, np.ndarray]:
         """The path's centre polyline between ``s0`` and ``s1`` [m] (measured like ``s``), starting at ``s0``."""
-        poly, _ = self.polyline(town)
-        if self._cum is None or len(self._cum) != len(poly):
-            self._cum = geo.cumulative_length(poly)
-        cum = self._cum
-        i0 = max(int(np.searchsorted(cum, s0)) - 1, 0)
-        i1 = min(int(np.searchsorted(cum, s1)) + 1, len(poly))
+        poly, cum, lists = self._arc(town)
+        i0 = max(bisect_left(lists[0], s0) - 1, 0)  # bisect_left: np.searchsorted's default side
+        i1 = min(bisect_left(lists[0], s1) + 1, len(poly))
         pts = poly[i0:i1]
         if len(pts) < 2:
             pts = poly[-2:]
             i0 = len(poly) - 2
-        head = geo.interpolate(poly, [max(s0, 0.0)])
+        # geo.interpolate(poly, [max(s0, 0.0)]), on the kept arc lengths.
+        head = np.array([geo.interp_xy(*lists, min(max(s0, 0.0), lists[0][-1]))])
         rest = pts[cum[i0 : i0 + len(pts)] > s0]
         out = np.concatenate([head, rest]) if len(rest) else np.concatenate([head, poly[-1:]])
         return out, cum
@@ -162,10 +172,29 @@ class Occupancy:
 
     def siblings(self, lane: int) -> list[int]:
         """Lanes branching from the same predecessors as ``lane`` (they overlap at their start)."""
-        out = []
-        for p in self.town.lane(lane).predecessors:
-            out += [s for s in self.town.lane(p).successors if s != lane]
-        return out
+        return list(lane_and_siblings(self.town)[lane][1:])
+
+
+def _siblings(town: Town, lane: int) -> list[int]:
+    """Lanes branching from the same predecessors as ``lane``, predecessor by predecessor."""
+    out = []
+    for p in town.lane(lane).predecessors:
+        out += [s for s in town.lane(p).successors if s != lane]
+    return out
+
+
+def lane_and_siblings(town: Town) -> list[tuple[int, ...]]:
+    """Per lane id: the lane itself, then its siblings (:meth:`Occupancy.siblings`), the lanes a
+    leader search looks at for it.
+
+    Built once per town and kept on it, as :func:`~php_cli.world.conflicts.conflicts_of` keeps
+    the conflict map: a town's lanes and links never change.
+    """
+    table = getattr(town, "_lane_and_siblings", None)
+    if table is None:
+        table = [(rec.id, *_siblings(town, rec.id)) for rec in town.lanes]
+        town._lane_and_siblings = table
+    return table
 
 
 def idm(v: float, v0: float, gap: float, dv: float, p: DriverParams) -> float:
@@ -239,10 +268,11 @@ class Driver:
         v = max(me.speed, 0.0)
         best_gap, best_dv = np.inf, 0.0
         town = self.town
+        scan = lane_and_siblings(town)
         for lid, off in ahead if ahead is not None else path.ahead(town, horizon):
             if off > horizon:
                 break
-            for lane in (lid, *occ.siblings(lid)):
+            for lane in scan[lid]:
                 for s_j, hl_j, v_j, obj in occ.on_lane.get(lane, ()):
                     if obj is me:
                         continue
@@ -262,9 +292,7 @@ class Driver:
                         continue  # a car asking to merge right beside us: let it sort itself out
                     best_gap, best_dv = gap, v - v_j
             # Past a merge point, cars on the merging lane are in this lane too.
-            for c in self.conflicts.by_lane.get(lid, ()):
-                if not c.merge:
-                    continue
+            for c in self.conflicts.merging.get(lid, ()):
                 for s_j, hl_j, v_j, obj in occ.on_lane.get(c.other, ()):
                     if obj is me or s_j < c.other_s - hl_j:
                         continue
@@ -285,8 +313,8 @@ class Driver:
         return best_gap, best_dv
 
     def _walker_gap(self, me, path: LanePath, occ: Occupancy, horizon: float) -> float:
-        d = np.linalg.norm(occ.walker_xy - me.position[None], axis=1)
-        near = d < horizon + 5.0
+        rel = occ.walker_xy - me.position[None]
+        near = np.sqrt((rel * rel).sum(axis=1)) < horizon + 5.0  # np.linalg.norm(rel, axis=1)
         if not near.any():
             return np.inf
         poly, cum = path.window(self.town, path.s - 2.0, path.s + horizon)
@@ -296,7 +324,7 @@ class Driver:
         hit = (np.abs(lat) < me.WIDTH / 2 + 1.0) & (s_c > 2.0 + me.LENGTH / 2)
         if not hit.any():
             return np.inf
-        return float(np.min(s_c[hit]) - 2.0 - me.LENGTH / 2 - 1.0)
+        return float(s_c[hit].min() - 2.0 - me.LENGTH / 2 - 1.0)
 
     def yield_gap(
         self,
@@ -505,11 +533,10 @@ class Driver:
     def _held(self, occ: Occupancy) -> dict[int, bool]:
         """Lanes entered only through a red stop line right now (memoised per step)."""
         if occ._held is None:
-            occ._held = {}
-            for lane, state in occ.wall.items():
-                if state == "red":
-                    for succ in self.town.lane(lane).successors:
-                        occ._held[succ] = True
+            records = self.town.network.records
+            occ._held = {
+                succ: True for lane, state in occ.wall.items() if state == "red" for succ in records[lane].successors
+            }
         return occ._held
 
     def controls(self, me, path: LanePath, occ: Occupancy, claims, extra_stop: float = np.inf) -> tuple[float, float]:

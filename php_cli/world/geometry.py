@@ -7,6 +7,7 @@ A polyline is an ``(N, 2)`` float array of vertices.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 
 import numpy as np
 
@@ -20,8 +21,12 @@ def wrap_to_pi(angle: np.ndarray | float) -> np.ndarray | float:
 
 def cumulative_length(points: Polyline) -> np.ndarray:
     """Arc length at each vertex [m], starting at 0."""
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    return np.concatenate([[0.0], np.cumsum(seg)])
+    points = np.asarray(points)
+    d = points[1:] - points[:-1]  # np.diff(points, axis=0)
+    if not np.issubdtype(d.dtype, np.inexact):
+        d = d.astype(float)  # as np.linalg.norm does
+    seg = np.sqrt((d * d).sum(axis=1))  # np.linalg.norm(d, axis=1), without its per-call overhead
+    return np.concatenate([[0.0], seg.cumsum()])
 
 
 def piece_cumsum(steps: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -44,6 +49,24 @@ def interpolate(points: Polyline, s: np.ndarray) -> Polyline:
     cum = cumulative_length(points)
     s = np.clip(np.asarray(s, dtype=float), 0.0, cum[-1])
     return np.stack([np.interp(s, cum, points[:, 0]), np.interp(s, cum, points[:, 1])], axis=-1)
+
+
+def interp_xy(cum: list[float], xs: list[float], ys: list[float], s: float) -> tuple[float, float]:
+    """The point at arc length ``s`` [m] of a polyline given as plain lists: ``cum`` the arc length
+    at each vertex [m] (non-decreasing), ``xs``/``ys`` the vertices' coordinates [m].
+
+    Gives exactly ``(np.interp(s, cum, xs), np.interp(s, cum, ys))`` (the same segment, the same
+    arithmetic, clamped to the ends) for one scalar ``s``, with one bisection and no numpy
+    call: the drivers ask for one point per car and step.
+    """
+    j = bisect_right(cum, s) - 1  # the segment cum[j] <= s < cum[j+1], as numpy finds it
+    if j < 0:
+        return xs[0], ys[0]
+    if j == len(cum) - 1 or cum[j] == s:
+        return xs[j], ys[j]
+    dx = cum[j + 1] - cum[j]
+    u = s - cum[j]
+    return (xs[j + 1] - xs[j]) / dx * u + xs[j], (ys[j + 1] - ys[j]) / dx * u + ys[j]
 
 
 def resample(points: Polyline, n: int) -> Polyline:
@@ -78,10 +101,10 @@ def project(points: Polyline, query: np.ndarray) -> tuple[np.ndarray, np.ndarray
     d = points[1:] - a
     seg_len2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-12)
     rel = query[:, None, :] - a[None, :, :]  # (M, S, 2)
-    t = np.clip(np.einsum("msj,sj->ms", rel, d) / seg_len2, 0.0, 1.0)
+    t = (np.einsum("msj,sj->ms", rel, d) / seg_len2).clip(0.0, 1.0)
     foot = a[None] + t[..., None] * d[None]
-    dist2 = np.sum((query[:, None, :] - foot) ** 2, axis=-1)
-    best = np.argmin(dist2, axis=1)
+    dist2 = ((query[:, None, :] - foot) ** 2).sum(axis=-1)
+    best = dist2.argmin(axis=1)
     rows = np.arange(len(query))
     cum = cumulative_length(points)
     seg_len = np.sqrt(seg_len2)

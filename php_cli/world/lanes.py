@@ -9,6 +9,7 @@ labeller, the renderer and the traffic all use those, vectorised).
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,6 +42,7 @@ class PolylineLane(AbstractLane):
     ) -> None:
         self.centre = np.asarray(centre, dtype=float)
         self._cum = geo.cumulative_length(self.centre)
+        self._cum_list: list[float] = self._cum.tolist()  # for bisect: scalar look-ups, no numpy call
         self.length = float(self._cum[-1])
         self._heading = geo.headings(self.centre)
         self._seg = np.diff(self.centre, axis=0)  # segment vectors (S, 2), for local_coordinates_near
@@ -97,15 +99,16 @@ class PolylineLane(AbstractLane):
         one; this keeps the cost of tracking a vehicle independent of the lane's length.
         """
         last = len(self._cum) - 1
-        i0 = max(int(np.searchsorted(self._cum, s_hint - back)) - 1, 0)
-        i1 = min(int(np.searchsorted(self._cum, s_hint + ahead)) + 1, last)
+        # bisect_left is np.searchsorted's default side.
+        i0 = max(bisect_left(self._cum_list, s_hint - back) - 1, 0)
+        i1 = min(bisect_left(self._cum_list, s_hint + ahead) + 1, last)
         # geo.project for one point, on the lane's own segment vectors and arc lengths.
         d, len2 = self._seg[i0:i1], self._seg_len2[i0:i1]
         rel = np.asarray(position, dtype=float)[:2] - self.centre[i0:i1]  # (S, 2)
-        t = np.clip((rel[:, 0] * d[:, 0] + rel[:, 1] * d[:, 1]) / len2, 0.0, 1.0)
+        t = ((rel[:, 0] * d[:, 0] + rel[:, 1] * d[:, 1]) / len2).clip(0.0, 1.0)
         off = rel - t[:, None] * d
         dist2 = off[:, 0] * off[:, 0] + off[:, 1] * off[:, 1]
-        k = int(np.argmin(dist2))
+        k = int(dist2.argmin())
         s0 = float(self._cum[i0 + k] + t[k] * math.sqrt(len2[k]))
         if (i0 == 0 and s0 <= 1e-9) or (i1 == last and s0 >= self.length - 1e-9):
             return self.local_coordinates(position)  # past an end: extrapolate straight

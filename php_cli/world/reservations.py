@@ -25,8 +25,6 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass
 
-import numpy as np
-
 from php_cli.world.conflicts import Conflict, ConflictMap
 from php_cli.world.town import Town
 
@@ -53,12 +51,11 @@ class Reservations:
     def __init__(self, town: Town, conflicts: ConflictMap) -> None:
         self.town = town
         kinds = {j.id: j.kind for j in town.junctions}
-        self.reserved = np.array(
-            [
-                bool(r.junction) and r.junction_id is not None and kinds[r.junction_id] in RESERVED_KINDS
-                for r in town.lanes
-            ]
-        )
+        # Per lane id; a plain list, as the drivers look lanes up one at a time.
+        self.reserved: list[bool] = [
+            bool(r.junction) and r.junction_id is not None and kinds[r.junction_id] in RESERVED_KINDS
+            for r in town.lanes
+        ]
         self.zones: dict[int, list[Conflict]] = defaultdict(list)
         for table in (conflicts.by_lane, conflicts.separated):
             for lane, cs in table.items():

@@ -270,9 +270,13 @@ class Traffic:
         if len(cars) < 2:
             return
         xy = np.array([c.position for c in cars])
-        d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
-        ii, jj = np.nonzero(np.triu(d < 5.5, 1))
-        for i, j in zip(ii, jj, strict=False):
+        dx = xy[:, 0, None] - xy[None, :, 0]
+        dy = xy[:, 1, None] - xy[None, :, 1]
+        d = np.sqrt(dx * dx + dy * dy)  # np.linalg.norm(xy[:, None] - xy[None], axis=-1), cheaper
+        ii, jj = np.nonzero(d < 5.5)
+        for i, j in zip(ii.tolist(), jj.tolist(), strict=True):
+            if i >= j:
+                continue  # each pair once, in np.triu's row-major order
             a, b = cars[i], cars[j]
             if boxes_overlap(a, b):
                 if a.crashed_at is None and b.crashed_at is None:
@@ -292,14 +296,16 @@ def build_occupancy(
 ) -> Occupancy:
     """Index this step's vehicles by lane, the closed stop lines (the red/yellow walls) by the lanes they end."""
     on_lane: dict[int, list] = {}
+    lengths = town.network.lengths
     for v in vehicles:
         path = getattr(v, "path", None)
         if path is None:
             continue
         on_lane.setdefault(path.lanes[0], []).append((path.s, v.LENGTH / 2, max(v.speed, 0.0), v))
         # A car near the end of its lane already overlaps the next one.
-        if len(path.lanes) > 1 and path.s > town.lane(path.lanes[0]).length - v.LENGTH:
-            nxt = path.s - town.lane(path.lanes[0]).length
+        length = lengths[path.lanes[0]]
+        if len(path.lanes) > 1 and path.s > length - v.LENGTH:
+            nxt = path.s - length
             on_lane.setdefault(path.lanes[1], []).append((nxt, v.LENGTH / 2, max(v.speed, 0.0), v))
         # A driver signalling a lane change is a leader for the target lane's followers,
         # which then open the gap it needs (courtesy; see Driver.leader_gap).
@@ -311,8 +317,9 @@ def build_occupancy(
             s_old = float(town.lane(leaving).lane.local_coordinates(v.position)[0])
             on_lane.setdefault(leaving, []).append((s_old, v.LENGTH / 2, max(v.speed, 0.0), v))
     wall: dict[int, str] = {}
+    states = light_state.tolist()  # plain ints: one look-up per head
     for w in walls:
-        state = light_state[w.head.id]
+        state = states[w.head.id]
         if state in (SIGNAL_RED, SIGNAL_YELLOW):
             for lane in w.head.lanes:
                 wall[lane] = "red" if state == SIGNAL_RED else "yellow"
@@ -327,6 +334,7 @@ def build_claims(town: Town, movers: list, horizon: float = 150.0) -> dict[int, 
         path = getattr(m, "path", None)
         if path is None:
             continue
+        speed = max(m.speed, 0.0)
         for lid, off in path.ahead(town, horizon):
-            claims.setdefault(lid, []).append((m, off, max(m.speed, 0.0)))
+            claims.setdefault(lid, []).append((m, off, speed))
     return claims
