@@ -466,13 +466,28 @@ class Driver:
             return math.inf
         if front < 0.0:
             return math.inf  # in already without a reservation: clear it (yield_gap's rules apply)
+        occ.reservations.waiting.setdefault(me, occ.reservations.t)
         return entry - 0.5
 
-    def may_enter(self, me, path: LanePath, occ: Occupancy, claims, lanes: tuple[int, ...], entry: float) -> bool:
+    def may_enter(
+        self,
+        me,
+        path: LanePath,
+        occ: Occupancy,
+        claims,
+        lanes: tuple[int, ...],
+        entry: float,
+        beside: int | None = None,
+    ) -> bool:
         """Whether the driver may reserve the passage ``lanes`` whose entry is ``entry`` m ahead: the
         light before it lets it go, nobody holds a zone on its way, the lane past the exit has room
-        for it, and no vehicle with right of way (or already inside without a reservation) could
-        reach one of its zones before it has cleared it, plus ``yield_gap`` s."""
+        for it, no vehicle with right of way (or already inside without a reservation) could reach
+        one of its zones before it has cleared it, plus ``yield_gap`` s, and no driver waiting at a
+        neighbouring entry has its turn first (:meth:`_goes_first`).
+
+        With ``beside`` (a junction lane), whether it could go but for the traffic of ``beside``
+        and the turn order: the vehicles that drive ``beside`` (their holds included) are left
+        out, and so are the turn order's waits (see :meth:`_free_but_for`)."""
         p = self.p
         res = occ.reservations
         v = max(me.speed, 0.0)
@@ -481,7 +496,7 @@ class Driver:
         state = occ.wall.get(path.lanes[k - 1]) if k > 0 else None
         if state == "red" or (state == "yellow" and not self.runs_yellow(v, entry - me.LENGTH / 2 - 0.5)):
             return False
-        if res.blocker(me, lanes) is not None:
+        if res.blocker(me, lanes, beside) is not None:
             return False
         if not self._room_after(me, path, occ, k, k + len(lanes), entry):
             return False
@@ -495,17 +510,82 @@ class Driver:
                 for veh, d_lane, vj in claims.get(c.other, ()):
                     if veh is me or res.holds_pair(veh, (c.other, a)):
                         continue  # holders: see blocker
+                    if beside is not None and beside in veh.path.lanes[: veh.path.lanes.index(c.other) + 1]:
+                        continue  # it drives the lane beside before this one
                     if d_lane + c.other_exit < -(veh.LENGTH / 2 + 0.5):
                         continue  # it has cleared the zone
                     inside = d_lane <= 0.0  # on the other lane already, without a reservation
                     if inside and d_lane + c.other_s < veh.LENGTH / 2 + 0.5:
                         return False  # its body is in the zone
+                    turn = beside is None and a == lanes[0] and vj < STANDING_SPEED
+                    if turn and not separated and not held.get(c.other):
+                        if entry - me.LENGTH / 2 > 0.0 and self._waits_at_entry(veh, c.other, d_lane, res):
+                            if self._goes_first(veh, c.other, me, a, res):
+                                if self._free_but_for(veh, c.other, d_lane, a, occ, claims):
+                                    return False  # it waits at the entry beside ours and its turn comes first
                     if vj < STANDING_SPEED or not (must or inside) or (not inside and held.get(c.other)):
                         continue  # standing (it must reserve first), giving way, or stopping at a red light
                     if arrival_time(d_lane + c.other_s, vj, 1.5) < t_me + p.yield_gap:
-                        return False
+                        if not self._queued(veh, c.other, occ):
+                            return False
             off += lengths[a]
         return True
+
+    def _queued(self, veh, lane: int, occ: Occupancy) -> bool:
+        """Whether a vehicle stands ahead of ``veh`` on its path short of ``lane``: then ``veh`` cannot
+        reach ``lane`` before that one has moved, and that one must reserve first. Giving way to such a
+        follower closed a cycle with the turn order: we waited for it, it for the driver ahead of it,
+        and that driver for us (routes tjunctions 500011, mixed 300004 of the expert benchmark)."""
+        lanes = veh.path.lanes
+        if lane not in lanes:
+            return False
+        for i, lid in enumerate(lanes[: lanes.index(lane)]):
+            for s_j, _hl, v_j, obj in occ.on_lane.get(lid, ()):
+                if obj is not veh and v_j < STANDING_SPEED and (i > 0 or s_j > veh.path.s):
+                    return True
+        return False
+
+    def _free_but_for(self, veh, lane: int, entry: float, mine: int, occ: Occupancy, claims) -> bool:
+        """Whether ``veh``, waiting ``entry`` m short of the start of ``lane``, could reserve its
+        passage were it not for the traffic of our lane ``mine`` (us, the cars ahead of us and the
+        holds they made, the cars behind us) and the turn order, judged by its own driver. Only
+        then does its turn count: a claim kept while it stood refused by something else (a holder
+        or a car with right of way on another lane, a red light, no room past its exit) let the
+        minor road wait for each left turn of the major road that was itself waiting for oncoming
+        cars, its gaps taken one by one (route tjunctions 300004 of the expert benchmark, 'blocked'
+        at the left turn out of the minor arm). So a turn-order wait always points at a driver
+        whose only obstacles are of our own lane, which move on or wait for us to stop (then they
+        stand, and standing cars are not given way to), or are turn-order waits themselves, which
+        form no cycle (:meth:`_goes_first`)."""
+        driver = getattr(veh, "driver", None) or getattr(getattr(veh, "expert", None), "driver", self)
+        passage = occ.reservations.passage(veh.path.lanes, veh.path.lanes.index(lane))
+        return driver.may_enter(veh, veh.path, occ, claims, passage, entry, beside=mine)
+
+    def _waits_at_entry(self, veh, lane: int, d_lane: float, res: Reservations) -> bool:
+        """Whether ``veh``, ``d_lane`` m from the start of ``lane``, waits before a junction whose
+        passage on its path starts with ``lane``: its front short of the entry, within ``reserve_margin``."""
+        if not 0.0 < d_lane - veh.LENGTH / 2 <= self.p.reserve_margin:
+            return False
+        lanes = veh.path.lanes
+        k = lanes.index(lane) if lane in lanes else 0
+        return k > 0 and not res.reserved[lanes[k - 1]]
+
+    def _goes_first(self, veh, lane: int, me, mine: int, res: Reservations) -> bool:
+        """Turn order of two drivers waiting at entries whose first junction lanes (``lane``, ``mine``)
+        conflict: right of way (road priority, then straight before turning) first; between lanes
+        equal in both, whoever was refused entry first, then the lane-id rule of ``must_yield``.
+        A strict order over (lane, waiting since), so these waits form no cycle among themselves; every
+        other wait of :meth:`may_enter` is for a car that moves on (a holder, one inside, one with right
+        of way that is not queued behind a standing car: see :meth:`_queued`), and the turn counts only
+        while the driver who has it could go but for us (:meth:`_free_but_for`)."""
+        ra, rb = self.town.lane(mine), self.town.lane(lane)
+        turning = self.conflicts.turning
+        if ra.priority != rb.priority or bool(turning[mine]) != bool(turning[lane]):
+            return self.conflicts.must_yield(mine, lane)
+        t_veh, t_me = res.waiting.get(veh, res.t), res.waiting.get(me, res.t)
+        if t_veh != t_me:
+            return t_veh < t_me
+        return self.conflicts.must_yield(mine, lane)
 
     def _room_after(self, me, path: LanePath, occ: Occupancy, k0: int, k1: int, entry: float) -> bool:
         """Whether nothing slower than ``room_speed`` stands on the path between the passage's

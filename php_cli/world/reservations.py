@@ -64,6 +64,8 @@ class Reservations:
         self.separated: set[Pair] = {(c.lane, c.other) for cs in conflicts.separated.values() for c in cs}
         self.holds: dict[object, list[Hold]] = {}
         self.holders: dict[Pair, list[object]] = defaultdict(list)
+        # Vehicle -> when it was first refused at a junction's entry (see Driver.may_enter's turn order).
+        self.waiting: dict[object, float] = {}
         self.t = 0.0
 
     def is_reserved(self, conflict: Conflict) -> bool:
@@ -85,12 +87,14 @@ class Reservations:
     def holds_pair(self, vehicle, pair: Pair) -> bool:
         return any(pair in h.pairs for h in self.holds.get(vehicle, ()))
 
-    def blocker(self, vehicle, lanes: tuple[int, ...]) -> object | None:
-        """A vehicle holding a zone that ``vehicle`` needs to drive ``lanes``, or None."""
+    def blocker(self, vehicle, lanes: tuple[int, ...], beside: int | None = None) -> object | None:
+        """A vehicle holding a zone that ``vehicle`` needs to drive ``lanes``, or None; holders of a
+        passage through lane ``beside`` do not count (the driver's turn order asks who could go but
+        for the traffic of one lane)."""
         for a in lanes:
             for c in self.zones.get(a, ()):
                 for other in self.holders.get((c.other, a), ()):
-                    if other is not vehicle:
+                    if other is not vehicle and (beside is None or beside not in self.held_lanes(other)):
                         return other
         return None
 
@@ -101,6 +105,7 @@ class Reservations:
             for c in self.zones.get(a, ()):
                 pairs[(a, c.other)] = max(pairs.get((a, c.other), 0.0), c.s_exit)
         self.holds.setdefault(vehicle, []).append(Hold(lanes, pairs, self.t))
+        self.waiting.pop(vehicle, None)
         for pair in pairs:
             self.holders[pair].append(vehicle)
 
@@ -112,6 +117,9 @@ class Reservations:
         """
         self.t = t
         present = set(map(id, vehicles))
+        for vehicle in list(self.waiting):
+            if id(vehicle) not in present or self.reserved[vehicle.path.lanes[0]]:
+                del self.waiting[vehicle]  # gone, or inside a junction (entered without a reservation)
         for vehicle in list(self.holds):
             if id(vehicle) not in present:
                 self._drop(vehicle, list(self.holds[vehicle]))
