@@ -217,6 +217,13 @@ def run_open_loop_cli(
     help="php agent and --open-loop: existence score from which a predicted lane counts (default: the "
     "checkpoint's model.min_score; --open-loop on a validation set prints the cut-off of the best F1).",
 )
+@click.option(
+    "--plan-fallback",
+    type=OpenUnit(),
+    default=None,
+    help="php agent: when the predicted plan = 1 points chain to one point or none, read plan again as "
+    "plan probability >= this (default: off, the paper's interpreter; see docs/deviations.md).",
+)
 @config_options(cl.EvalConfig, only=("timeout_per_m", "pedestrians"))
 @workers_option
 @resume_option
@@ -225,7 +232,8 @@ def run_open_loop_cli(
 def eval_cmd(ctx: click.Context, merge_dirs: tuple[str, ...], agent_kind: str, checkpoint: str | None,
              suite: str | None, output: str | None, routes_slice: str | None, record: bool, agent_hz: float | None,
              no_dlf: bool, device: str, merge: bool, open_loop: str | None, frames: int | None,
-             min_score: float | None, workers: int, resume: bool, overwrite: bool, **params: Any) -> None:  # fmt: skip
+             min_score: float | None, plan_fallback: float | None, workers: int, resume: bool, overwrite: bool,
+             **params: Any) -> None:  # fmt: skip
     """Drive an agent over a route suite and score it by the CARLA leaderboard 1.0 rules.
 
     Writes OUT/run.json (agent, suite, config), OUT/routes/NNN.json per route (outcome,
@@ -250,11 +258,11 @@ def eval_cmd(ctx: click.Context, merge_dirs: tuple[str, ...], agent_kind: str, c
         if merge_dirs:
             raise BadInput(f"unexpected argument {merge_dirs[0]!r} (run folders go with --merge)")
         _closed_loop(ctx, agent_kind, checkpoint, suite, output, routes_slice, record, agent_hz, no_dlf, device,
-                     min_score, workers, resume, overwrite, params)  # fmt: skip
+                     min_score, plan_fallback, workers, resume, overwrite, params)  # fmt: skip
 
 
 def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, record, agent_hz, no_dlf, device,
-                 min_score, workers, resume, overwrite, params) -> None:  # fmt: skip
+                 min_score, plan_fallback, workers, resume, overwrite, params) -> None:  # fmt: skip
     if agent_kind not in AGENT_KINDS:
         what = "missing" if agent_kind is None else f"unknown agent {agent_kind!r}"
         raise BadInput(f"--agent: {what}; choose one of {', '.join(AGENT_KINDS)}")
@@ -289,11 +297,11 @@ def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, 
             raise BadInput(str(e)) from None
         except OSError as e:
             raise BadInput(f"{checkpoint}: cannot read the checkpoint ({e.strerror or e})") from None
-    elif checkpoint or min_score is not None:
-        flag = "--checkpoint" if checkpoint else "--min-score"
+    elif checkpoint or min_score is not None or plan_fallback is not None:
+        flag = "--checkpoint" if checkpoint else "--min-score" if min_score is not None else "--plan-fallback"
         raise BadInput(f"{flag}: only the php agent takes one, not {agent_kind}")
     spec = cl.AgentSpec(kind=agent_kind, checkpoint=checkpoint, device=device, hz=agent_hz, dlf=not no_dlf,
-                        min_score=min_score)  # fmt: skip
+                        min_score=min_score, plan_fallback=plan_fallback or 0.0)  # fmt: skip
     identity = cl.run_identity(suite, spec, config, ckpt_id)
     out = Path(output)
     replace = _prepare_output(out, identity, resume, overwrite)

@@ -241,6 +241,7 @@ def make_agent(
     predictor=None,
     config: AgentConfig | None = None,
     min_score: float | None = None,
+    plan_fallback: float = 0.0,
 ) -> Agent:
     """An agent of ``kind`` (``php`` | ``privileged`` | ``autopilot``).
 
@@ -251,13 +252,15 @@ def make_agent(
     :param predictor: a ready Predictor for the php agent instead of a checkpoint (benchmarks, tests)
     :param config: everything else; its ``hz`` and ``dlf`` are replaced by the arguments
     :param min_score: the php agent's lane existence cut-off in place of the checkpoint's
+    :param plan_fallback: the interpreter's ``plan_fallback`` (0: off, the paper's interpreter)
     """
     if kind not in AGENT_KINDS:
         raise ValueError(f"unknown agent {kind!r}; choose one of {', '.join(AGENT_KINDS)}")
     if hz is not None and not (math.isfinite(hz) and hz > 0):
         raise ValueError(f"hz must be a positive number of plans per second, not {hz!r}")
     base = config or AgentConfig()
-    cfg = AgentConfig(hz=hz, dlf=dlf, interpreter=base.interpreter, mpc=base.mpc)
+    interpreter = replace(base.interpreter, plan_fallback=plan_fallback) if plan_fallback else base.interpreter
+    cfg = AgentConfig(hz=hz, dlf=dlf, interpreter=interpreter, mpc=base.mpc)
     if kind == "autopilot":
         return Agent(cfg)
     if kind == "privileged":

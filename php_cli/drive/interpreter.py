@@ -52,7 +52,7 @@ Stop reasons: ``""`` (no stop), ``"occupied"``, ``"short_path"``, ``"red_light"`
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -87,6 +87,8 @@ class InterpreterConfig:
     curvature_window: float = 3.0  # curvature is measured as the heading change over this [m]
     fallback_length: float = 10.0  # straight path given when there is none (the car stops on it) [m]
     destination_radius: float = 8.0  # a target point this near is the route's end (others lie >= 10 m ahead) [m]
+    plan_fallback: float = 0.0  # a prediction whose plan = 1 sections chain to one point or none is read again with
+    # plan = (plan_prob >= this) (0: off, the paper's interpreter; ground truth has no probabilities)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -289,9 +291,10 @@ def interpret(
     :param config: interpreter constants
     """
     cfg = config or InterpreterConfig()
-    sec = planned_sections(label)
-    order = chain(sec.mid, sec.tangent, cfg)
-    points, tangents = with_destination(sec.mid[order], sec.tangent[order], label.target_point, cfg)
+    sec, order, points, tangents = _chained(label, cfg)
+    if len(points) <= 1 and cfg.plan_fallback > 0 and getattr(label, "plan_prob", None) is not None:
+        label = replace(label, plan=((label.plan_prob >= cfg.plan_fallback) & label.valid[:, None]).astype(np.uint8))
+        sec, order, points, tangents = _chained(label, cfg)
     limit = float(label.speed) * cfg.speed_factor
     if len(points) <= 1:
         return _short_path(points, limit, cfg)
@@ -416,6 +419,14 @@ def with_destination(
         return points, tangents
     chord = (target - last) / link
     return np.vstack([points, target]), np.vstack([tangents, chord])
+
+
+def _chained(label: DoubleEdgeLabel, cfg: InterpreterConfig):
+    """The planned sections, their chain order and the chained points and directions (Eq. 9)."""
+    sec = planned_sections(label)
+    order = chain(sec.mid, sec.tangent, cfg)
+    points, tangents = with_destination(sec.mid[order], sec.tangent[order], label.target_point, cfg)
+    return sec, order, points, tangents
 
 
 def _short_path(points: np.ndarray, limit: float, cfg: InterpreterConfig) -> Trajectory:

@@ -64,13 +64,14 @@ class AgentSpec:
     hz: float | None = None  # agent steps per simulated second; None: every physics step
     dlf: bool = True  # double-edge late fusion in the interpreter (Table IV row D vs C)
     min_score: float | None = None  # the php agent's lane existence cut-off; None: the checkpoint's
+    plan_fallback: float = 0.0  # php agent: plan re-read at plan_prob >= this when it chains to <= 1 point; 0: off
 
     def make(self) -> Agent:
         """The agent (``php_cli.drive.agents.make_agent``; a bad checkpoint raises its CheckpointError)."""
         from php_cli.drive.agents import make_agent
 
         return make_agent(self.kind, checkpoint=self.checkpoint, device=self.device, hz=self.hz, dlf=self.dlf,
-                          min_score=self.min_score)  # fmt: skip
+                          min_score=self.min_score, plan_fallback=self.plan_fallback)  # fmt: skip
 
 
 @dataclass

@@ -145,6 +145,8 @@ def test_bad_input_is_one_line_and_writes_nothing(suite, tmp_path):
         (["--agent", "autopilot", "--checkpoint", suite, "--suite", suite], "only the php agent"),
         (["--agent", "privileged", "--min-score", "0.3", "--suite", suite], "--min-score: only the php agent"),
         (["--agent", "autopilot", "--min-score", "1.5", "--suite", suite], "--min-score"),
+        (["--agent", "privileged", "--plan-fallback", "0.3", "--suite", suite], "--plan-fallback: only the php agent"),
+        (["--agent", "php", "--plan-fallback", "0", "--suite", suite], "--plan-fallback: must lie strictly between"),
     ]  # fmt: skip
     for args, message in cases:
         one_line_error(run(*args, "-o", out), message)

@@ -374,3 +374,43 @@ def test_a_car_just_past_the_end_of_the_plan_stops_the_car(car, reason):
     if reason:
         assert traj.stop_distance == pytest.approx(16.1, abs=1e-6)
     assert interpret(label, 10.0, dlf=False).reason == ""
+
+
+def _prediction(label, plan_prob: np.ndarray):
+    """``label`` as the network's prediction, with ``plan_prob`` (nd, np) beside its plan decisions."""
+    from dataclasses import fields
+
+    from php_cli.model.prediction import Prediction
+
+    return Prediction(**{f.name: getattr(label, f.name) for f in fields(label)}, plan_prob=plan_prob)
+
+
+def _plan_prob(label, lanes: dict[int, float]) -> np.ndarray:
+    """P(plan) of ``value`` on the sections ahead of the ego (both edges) of each lane in ``lanes``, 0 elsewhere."""
+    prob = np.zeros(label.plan.shape, np.float32)
+    for i, value in lanes.items():
+        prob[i] = value * np.concatenate([AHEAD, AHEAD])
+    return prob
+
+
+def test_the_plan_fallback_reads_plan_again_at_the_lower_cut_off_only_when_the_plan_chains_to_no_path():
+    label = make_label([{"centre": straight(0.8), "plan": 0}])
+    pred = _prediction(label, _plan_prob(label, {0: 0.35}))  # no section reaches P(plan) 0.5
+    assert interpret(pred, 5.0).reason == "short_path"  # off by default: the paper's interpreter
+    assert interpret(pred, 5.0, config=InterpreterConfig(plan_fallback=0.4)).reason == "short_path"  # 0.35 < 0.4
+    traj = interpret(pred, 5.0, config=InterpreterConfig(plan_fallback=0.3))
+    assert not traj.stop and traj.reason == ""
+    np.testing.assert_allclose(traj.path[:, 1], 0.8, atol=1e-6)  # on the lane read again
+    assert traj.path[-1, 0] == pytest.approx(40.0)
+    # Ground truth has no probabilities: the fallback cannot apply.
+    assert interpret(label, 5.0, config=InterpreterConfig(plan_fallback=0.3)).reason == "short_path"
+
+
+def test_the_plan_fallback_leaves_a_plan_that_chains_to_a_path_alone():
+    x = sections_x()
+    near = ((x >= 0) & (x <= 20)).astype(np.uint8)  # planned up to 20 m ahead
+    label = make_label([{"centre": straight(0.0), "plan": near}])
+    prob = np.where(np.concatenate([near, near]) > 0, 0.9, 0.35 * np.concatenate([AHEAD, AHEAD]))
+    pred = _prediction(label, prob[None].repeat(label.plan.shape[0], 0).astype(np.float32))
+    traj = interpret(pred, 5.0, config=InterpreterConfig(plan_fallback=0.3))
+    assert traj.path[-1, 0] == pytest.approx(x[x <= 20].max())  # the sections beyond, at 0.35, are not added
