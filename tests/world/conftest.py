@@ -10,7 +10,7 @@ from php_cli.world.driver import DriverParams, LanePath
 from php_cli.world.grid import grid_town
 from php_cli.world.sim import Episode, EpisodeConfig
 from php_cli.world.towns.kit import Layout
-from php_cli.world.traffic import Car, TrafficConfig
+from php_cli.world.traffic import Car, TrafficConfig, build_claims, build_occupancy
 
 
 @pytest.fixture(scope="session")
@@ -79,3 +79,13 @@ def add_car(ep: Episode, lanes: list[int], s: float, speed: float) -> Car:
     car.serial = len(ep.traffic.cars)
     ep.traffic.cars.append(car)
     return car
+
+
+def decide(ep: Episode, car: Car) -> float:
+    """Run ``car``'s junction decision as in a step: inf once it has reserved or may go on."""
+    vehicles = [*ep.traffic.cars, ep.ego]
+    ep.reservations.update(vehicles, ep.t)
+    occ = build_occupancy(ep.town, vehicles, [], [], ep.lights.state, ep.reservations)
+    claims = build_claims(ep.town, vehicles)
+    d = car.driver
+    return d.junction_stop(car, car.path, occ, claims, d.next_passage(car, car.path, occ))

@@ -13,9 +13,8 @@ import pytest
 
 from php_cli.world.builder import TownBuilder
 from php_cli.world.towns.kit import Layout
-from php_cli.world.traffic import build_claims, build_occupancy
 
-from .conftest import add_car, empty_episode
+from .conftest import add_car, decide, empty_episode
 
 
 @pytest.fixture(scope="module")
@@ -53,16 +52,6 @@ def entry_car(ep, entry: int, front_to_entry: float, speed: float):
         succ = town.lane(lanes[-1]).successors
         lanes.append(next((s for s in succ if not town.lane(town.lane(s).successors[0]).junction), succ[0]))
     return add_car(ep, lanes, town.lane(approach).length - front_to_entry - 2.3, speed)
-
-
-def decide(ep, car, claims_occ=None):
-    """Run ``car``'s junction decision as in a step: inf once it has reserved or may go on."""
-    vehicles = [*ep.traffic.cars, ep.ego]
-    ep.reservations.update(vehicles, ep.t)
-    occ = build_occupancy(ep.town, vehicles, [], [], ep.lights.state, ep.reservations)
-    claims = build_claims(ep.town, vehicles)
-    d = car.driver
-    return d.junction_stop(car, car.path, occ, claims, d.next_passage(car, car.path, occ))
 
 
 def holds(ep, car) -> bool:

@@ -15,9 +15,7 @@ that let the minor road go went to it; so it counts only while that driver could
 
 from __future__ import annotations
 
-from php_cli.world.traffic import build_claims, build_occupancy
-
-from .conftest import add_car, connector, empty_episode
+from .conftest import add_car, connector, decide, empty_episode
 
 
 def approach(ep, conn: int, front_to_entry: float, speed: float):
@@ -25,16 +23,6 @@ def approach(ep, conn: int, front_to_entry: float, speed: float):
     lane = ep.town.lane
     before = lane(conn).predecessors[0]
     return add_car(ep, [before, conn, lane(conn).successors[0]], lane(before).length - front_to_entry - 2.3, speed)
-
-
-def decide(ep, car) -> float:
-    """Run ``car``'s junction decision as in a step: inf once it has reserved or may go on."""
-    vehicles = [*ep.traffic.cars, ep.ego]
-    ep.reservations.update(vehicles, ep.t)
-    occ = build_occupancy(ep.town, vehicles, [], [], ep.lights.state, ep.reservations)
-    claims = build_claims(ep.town, vehicles)
-    d = car.driver
-    return d.junction_stop(car, car.path, occ, claims, d.next_passage(car, car.path, occ))
 
 
 def test_a_driver_waiting_first_goes_before_a_car_queued_behind_the_one_waiting_for_it(t_junction):
