@@ -9,10 +9,12 @@ in the town; then the ratio of the held-out town's cost to the cheapest town's.
 Goal: at most 2x (traffic lives in a radius around the ego, lanes are found through a
 spatial index, so a big town should cost about what a small one does).
 
-The sweep over the towns runs ``--rounds`` times, interleaved (every town once per round,
-the same episodes each time), so that a change in the machine's load falls on every town
-of a round alike: a town's figure is the median of its rounds, and the ratio's spread over
-the rounds (min / median / max) is printed beside it, so that it is never one lucky draw.
+The towns are stepped in turn, one step each (every town's episodes live side by side), so
+that a change in the machine's speed, which on a shared machine comes and goes within
+seconds, falls on every town alike; a sweep of ``--seeds`` episodes per town is one round,
+and ``--rounds`` rounds (the same episodes each time) give each town's figure as the median
+of its rounds, and the ratio's spread over the rounds (min / median / max), so that it is
+never one lucky draw.
 """
 
 from __future__ import annotations
@@ -26,21 +28,27 @@ from php_cli.world.sim import Episode
 from php_cli.world.towns import TOWN_NAMES, get_town
 
 
-def measure(town_name: str, seeds: int, steps: int, warmup: int) -> tuple[float, float]:
-    town = get_town(town_name)
-    times, cars = [], []
+def measure(names: list[str], seeds: int, steps: int, warmup: int) -> tuple[dict[str, float], dict[str, float]]:
+    """One round: mean CPU time of a step [ms] and mean cars stepped, per town, stepping the towns in turn."""
+    times: dict[str, list[float]] = {n: [] for n in names}
+    cars: dict[str, list[int]] = {n: [] for n in names}
     for seed in range(seeds):
-        ep = Episode(town, 1000 + seed)
-        for _ in range(warmup):
-            ep.step()
+        episodes = {n: Episode(get_town(n), 1000 + seed) for n in names}
+        for ep in episodes.values():
+            for _ in range(warmup):
+                ep.step()
         for _ in range(steps):
-            if ep.done:
-                break
-            t0 = time.process_time()
-            ep.step()
-            times.append(time.process_time() - t0)
-            cars.append(len(ep.traffic.cars))
-    return 1000.0 * float(np.mean(times)), float(np.mean(cars))
+            for n, ep in episodes.items():
+                if ep.done:
+                    continue
+                t0 = time.process_time()
+                ep.step()
+                times[n].append(time.process_time() - t0)
+                cars[n].append(len(ep.traffic.cars))
+    return (
+        {n: 1000.0 * float(np.mean(times[n])) for n in names},
+        {n: float(np.mean(cars[n])) for n in names},
+    )
 
 
 def main() -> None:
@@ -53,9 +61,8 @@ def main() -> None:
     rounds: list[dict[str, float]] = []
     cars: dict[str, float] = {}
     for _ in range(args.rounds):
-        rounds.append({})
-        for name in TOWN_NAMES:
-            rounds[-1][name], cars[name] = measure(name, args.seeds, args.steps, args.warmup)
+        row, cars = measure(list(TOWN_NAMES), args.seeds, args.steps, args.warmup)
+        rounds.append(row)
     rows = {name: float(np.median([r[name] for r in rounds])) for name in TOWN_NAMES}
     for name in TOWN_NAMES:
         town = get_town(name)

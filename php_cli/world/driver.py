@@ -125,6 +125,17 @@ class LanePath:
         out = np.concatenate([head, rest]) if len(rest) else np.concatenate([head, poly[-1:]])
         return out, cum
 
+    def window_bounds(self, town: Town, s0: float, s1: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Corners (min x, min y) and (max x, max y) [m] of a box holding :meth:`window` (s0, s1),
+        without building it: the box of the vertices the window is cut from."""
+        poly, _, lists = self._arc(town)
+        i0 = max(bisect_left(lists[0], s0) - 1, 0)
+        i1 = min(bisect_left(lists[0], s1) + 1, len(poly))
+        if i1 - i0 < 2:
+            i0, i1 = len(poly) - 2, len(poly)
+        xs, ys = lists[1][i0:i1], lists[2][i0:i1]
+        return (min(xs), min(ys)), (max(xs), max(ys))
+
     def update(self, town: Town, position: np.ndarray) -> None:
         """Project the position on the current lane and step onto the next lanes as they end."""
         rec = town.lane(self.lanes[0])
@@ -169,6 +180,14 @@ class Occupancy:
     vehicles: list  # every vehicle, for lane-change gap checks
     reservations: Reservations  # the episode's junction reservations (live, not a snapshot)
     _held: dict[int, bool] | None = None
+    _walker_list: list[list[float]] | None = None
+
+    def walker_points(self) -> list[list[float]]:
+        """``walker_xy`` as plain [x, y] lists (memoised): a handful of walkers is cheaper to scan
+        in Python than through numpy calls."""
+        if self._walker_list is None:
+            self._walker_list = self.walker_xy.tolist()
+        return self._walker_list
 
     def siblings(self, lane: int) -> list[int]:
         """Lanes branching from the same predecessors as ``lane`` (they overlap at their start)."""
@@ -313,15 +332,33 @@ class Driver:
         return best_gap, best_dv
 
     def _walker_gap(self, me, path: LanePath, occ: Occupancy, horizon: float) -> float:
-        rel = occ.walker_xy - me.position[None]
-        near = np.sqrt((rel * rel).sum(axis=1)) < horizon + 5.0  # np.linalg.norm(rel, axis=1)
-        if not near.any():
+        """Gap [m] to the nearest walker on the path ahead (within its width plus a metre), inf if none.
+
+        Walkers are sifted in plain Python first, by distance to the car and then by a box that
+        holds the path's window grown by that reach; only those left are projected (most walkers
+        are on the sidewalks, and a step has a handful).
+        """
+        x0, y0 = float(me.position[0]), float(me.position[1])
+        limit = horizon + 5.0
+        near = [
+            k
+            for k, (x, y) in enumerate(occ.walker_points())
+            if math.sqrt((x - x0) * (x - x0) + (y - y0) * (y - y0)) < limit
+        ]
+        if not near:
+            return np.inf
+        reach = me.WIDTH / 2 + 1.0
+        # |lateral| is the distance to the window's polyline: a walker outside the box cannot be in the way.
+        (lx, ly), (hx, hy) = path.window_bounds(self.town, path.s - 2.0, path.s + horizon)
+        pts = occ.walker_points()
+        keep = [k for k in near if lx - reach <= pts[k][0] <= hx + reach and ly - reach <= pts[k][1] <= hy + reach]
+        if not keep:
             return np.inf
         poly, cum = path.window(self.town, path.s - 2.0, path.s + horizon)
         if len(poly) < 2:
             return np.inf
-        s_c, lat = geo.project(poly, occ.walker_xy[near])
-        hit = (np.abs(lat) < me.WIDTH / 2 + 1.0) & (s_c > 2.0 + me.LENGTH / 2)
+        s_c, lat = geo.project(poly, occ.walker_xy[keep])
+        hit = (np.abs(lat) < reach) & (s_c > 2.0 + me.LENGTH / 2)
         if not hit.any():
             return np.inf
         return float(s_c[hit].min() - 2.0 - me.LENGTH / 2 - 1.0)

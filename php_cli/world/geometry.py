@@ -101,9 +101,11 @@ def project(points: Polyline, query: np.ndarray) -> tuple[np.ndarray, np.ndarray
     d = points[1:] - a
     seg_len2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-12)
     rel = query[:, None, :] - a[None, :, :]  # (M, S, 2)
-    t = (np.einsum("msj,sj->ms", rel, d) / seg_len2).clip(0.0, 1.0)
+    # .clip(0, 1) and .sum(axis=-1) written out: the same numbers, at a fraction of the call cost.
+    t = np.minimum(np.maximum(np.einsum("msj,sj->ms", rel, d) / seg_len2, 0.0), 1.0)
     foot = a[None] + t[..., None] * d[None]
-    dist2 = ((query[:, None, :] - foot) ** 2).sum(axis=-1)
+    sq = (query[:, None, :] - foot) ** 2
+    dist2 = sq[..., 0] + sq[..., 1]
     best = dist2.argmin(axis=1)
     rows = np.arange(len(query))
     cum = cumulative_length(points)

@@ -15,6 +15,7 @@ only. Here:
 from __future__ import annotations
 
 import math
+from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,6 +30,7 @@ from php_cli.world.town import Town
 REPEAT_WINDOW = 5.0  # [s]
 DEVIATION = 30.0  # [m]
 BLOCKED_SPEED, BLOCKED_TIME = 0.1, 90.0  # [m/s], [s]
+RED_REACH = 20.0  # stop lines are checked for a red-light crossing within this of the ego's front [m]
 # The leaderboard's stop-sign penalty (0.80) is left out: no town has stop signs (docs/deviations.md).
 PENALTY = {"pedestrian": 0.50, "vehicle": 0.60, "static": 0.65, "red_light": 0.70}
 
@@ -70,8 +72,14 @@ class InfractionMonitor:
         self.inf = Infractions()
         self.progress = 0.0  # metres along route.polyline
         self._route_cum = geo.cumulative_length(route.polyline)
+        self._cum_list: list[float] = self._route_cum.tolist()
         self._last_hit: dict[int, float] = {}
         self._prev_front = self._front(ego)
+        # Signal heads by RED_REACH-sized grid cell: (index, x, y) [m].
+        self._heads_in: dict[tuple[int, int], list[tuple[int, float, float]]] = {}
+        for k, h in enumerate(town.signal_heads):
+            x, y = float(h.position[0]), float(h.position[1])
+            self._heads_in.setdefault((math.floor(x / RED_REACH), math.floor(y / RED_REACH)), []).append((k, x, y))
         self._prev_xy = ego.position.copy()
         self._still_since: float | None = None
         self.deviated = False
@@ -115,11 +123,20 @@ class InfractionMonitor:
         if len(self.town.signal_heads) == 0:
             self._prev_front = front
             return False
-        close = np.flatnonzero(np.linalg.norm(lights.head_xy - front[None], axis=1) < 20.0)
+        # Red heads within RED_REACH of the front, found through the grid (a town has many heads,
+        # few of them red and close).
+        fx, fy = float(front[0]), float(front[1])
+        i, j = math.floor(fx / RED_REACH), math.floor(fy / RED_REACH)
+        state = lights.state
+        close = sorted(
+            k
+            for a in (i - 1, i, i + 1)
+            for b in (j - 1, j, j + 1)
+            for k, hx, hy in self._heads_in.get((a, b), ())
+            if state[k] == SIGNAL_RED and math.sqrt((hx - fx) * (hx - fx) + (hy - fy) * (hy - fy)) < RED_REACH
+        )
         for k in close:
             h = self.town.signal_heads[k]
-            if lights.state[h.id] != SIGNAL_RED:
-                continue
             if abs(geo.wrap_to_pi(ego.heading - h.heading)) > np.pi / 2:
                 continue
             n = np.array([-np.sin(h.heading), np.cos(h.heading)]) * h.width / 2
@@ -146,12 +163,12 @@ class InfractionMonitor:
 
     def update_progress(self, ego) -> float:
         """Advance route progress; flag a deviation beyond ``DEVIATION`` m."""
-        lo, hi = self.progress - 5.0, self.progress + 30.0
-        window = (self._route_cum >= lo) & (self._route_cum <= hi)
-        idx = np.flatnonzero(window)
-        pts = self.route.polyline[idx[0] : idx[-1] + 1] if len(idx) >= 2 else self.route.polyline[-2:]
+        # The vertices with lo <= arc length <= hi (the arc lengths never decrease: bisect them).
+        i0 = bisect_left(self._cum_list, self.progress - 5.0)
+        i1 = bisect_right(self._cum_list, self.progress + 30.0)
+        pts = self.route.polyline[i0:i1] if i1 - i0 >= 2 else self.route.polyline[-2:]
         s, lat = geo.project(pts, ego.position[None])
-        base = self._route_cum[idx[0]] if len(idx) >= 2 else self._route_cum[-2]
+        base = self._route_cum[i0] if i1 - i0 >= 2 else self._route_cum[-2]
         self.progress = max(self.progress, float(base + s[0]))
         if abs(float(lat[0])) > DEVIATION:
             self.deviated = True

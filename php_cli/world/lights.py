@@ -103,6 +103,11 @@ class LightController:
         )
         self._offset = np.array([p.offset for p in plans])
         self.head_xy = np.array([h.position for h in self.heads], float).reshape(-1, 2)
+        # A head's lamp changes where u (its place in the cycle) reaches its group's slot, the end
+        # of green or the end of yellow; until the first such point no lamp needs recomputing.
+        start = self._group * self._slot
+        self._changes = np.stack([start, start + self._green, start + self._green + self._yellow])
+        self._fresh = (np.inf, -np.inf)  # [from, until) [s]: the times the lamps are known unchanged
         self.t = 0.0
         self.update(0.0)
 
@@ -111,11 +116,19 @@ class LightController:
         return SignalPlan(p.junction, p.groups, p.green, p.yellow, p.all_red, p.offset + self.offsets[junction])
 
     def update(self, t: float) -> None:
-        """Set every head's lamp for time ``t`` [s] (vectorised :func:`phase_state`)."""
+        """Set every head's lamp for time ``t`` [s] (vectorised :func:`phase_state`).
+
+        The lamps are recomputed only once ``t`` leaves the span over which none of them changes
+        (a microsecond short of the next change, far beyond the rounding of the phase arithmetic).
+        """
         self.t = t
-        if not self.heads:
+        self._walk: dict[int, tuple[bool, float]] = {}
+        if not self.heads or self._fresh[0] <= t < self._fresh[1]:
             return
         u = (t + self._offset) % self._cycle
+        ahead = (self._changes - u[None]) % self._cycle[None]  # [s] to each change point
+        ahead = np.where(ahead <= 0.0, self._cycle[None], ahead)  # a change right now comes again a cycle on
+        self._fresh = (t, t + float(ahead.min()) - 1e-6)
         mine = np.floor(u / self._slot) == self._group
         r = u - self._group * self._slot
         state = np.full(len(self.heads), SIGNAL_RED, np.int8)
@@ -124,9 +137,16 @@ class LightController:
         self.state = state
 
     def walk(self, junction: int) -> tuple[bool, float]:
-        if junction not in self.town.signal_plans or not self.ped.get(junction):
-            return True, np.inf
-        return walk_state(self._plan(junction), self.t)
+        """(walk, seconds left of it) of ``junction``'s pedestrian phase now; memoised until the next
+        :meth:`update` (a junction's crosswalks all ask)."""
+        got = self._walk.get(junction)
+        if got is None:
+            if junction not in self.town.signal_plans or not self.ped.get(junction):
+                got = (True, np.inf)
+            else:
+                got = walk_state(self._plan(junction), self.t)
+            self._walk[junction] = got
+        return got
 
     def lane_state(self, lane_id: int) -> int:
         """Lamp governing the stop line at the end of ``lane_id`` (SIGNAL_NONE if unsignalised)."""

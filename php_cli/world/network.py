@@ -49,6 +49,7 @@ class TownNetwork(RoadNetwork):
         self.seg_lane = np.concatenate(lane_of)
         self.seg_s0 = np.concatenate(s0)
         self.lane_width = np.array([r.width for r in self.records])
+        self._max_half_width = float(self.lane_width.max()) / 2 if len(self.records) else 0.0
         # Plain lists: scalar look-ups in the drivers' inner loops are faster than numpy's.
         self.lengths: list[float] = [float(r.length) for r in self.records]
         self.limits: list[float] = [float(r.speed_limit) for r in self.records]
@@ -62,11 +63,13 @@ class TownNetwork(RoadNetwork):
                 for j in range(ilo[k, 1], ihi[k, 1] + 1):
                     cells[(i, j)].append(k)
         self._cells = {key: np.array(v, dtype=np.int64) for key, v in cells.items()}
+        # Each cell's segments gathered once (start, vector, squared length, lane, s at start):
+        # a query then slices nothing.
+        self._cell_segs = {
+            key: (segs, self.seg_a[segs], self.seg_d[segs], self.seg_len2[segs], self.seg_lane[segs])
+            for key, segs in self._cells.items()
+        }
         self.bounds = (self.seg_a.min(axis=0), self.seg_a.max(axis=0))
-
-    def _segments_near(self, point: np.ndarray) -> np.ndarray:
-        key = (int(np.floor(point[0] / CELL)), int(np.floor(point[1] / CELL)))
-        return self._cells.get(key, np.zeros(0, dtype=np.int64))
 
     def lanes_within(self, point: np.ndarray, radius: float) -> np.ndarray:
         """Ids of lanes with a segment start within ``radius`` m of ``point`` (sorted), through the grid."""
@@ -84,22 +87,31 @@ class TownNetwork(RoadNetwork):
         near = np.linalg.norm(self.seg_a[segs] - np.asarray(point[:2], float)[None], axis=1) < radius
         return np.unique(self.seg_lane[segs[near]])
 
-    def locate(self, point: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Lanes near a world point, one entry per lane.
+    def locate(
+        self, point: np.ndarray, within: float = np.inf
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Lanes near a world point, one entry per lane; with ``within`` [m], only the lanes
+        that come that close to it (their entries are the same as without).
 
         :return: lane ids, longitudinal ``s`` [m], lateral offset [m] (left positive),
             heading of the lane there [rad]; empty arrays far from every lane.
         """
-        segs = self._segments_near(point)
-        if len(segs) == 0:
-            empty = np.zeros(0)
+        empty = np.zeros(0)
+        cell = self._cell_segs.get((int(np.floor(point[0] / CELL)), int(np.floor(point[1] / CELL))))
+        if cell is None:
             return np.zeros(0, dtype=np.int64), empty, empty, empty
-        a, d = self.seg_a[segs], self.seg_d[segs]
+        segs, a, d, len2, lanes = cell
         rel = point[None, :2] - a
-        t = np.clip(np.einsum("ij,ij->i", rel, d) / self.seg_len2[segs], 0.0, 1.0)
-        foot = a + t[:, None] * d
-        dist2 = np.sum((point[None, :2] - foot) ** 2, axis=1)
-        lanes = self.seg_lane[segs]
+        # np.clip(., 0, 1) and np.sum(., axis=1), the same numbers at a fraction of the call cost.
+        t = np.minimum(np.maximum(np.einsum("ij,ij->i", rel, d) / len2, 0.0), 1.0)
+        sq = (point[None, :2] - (a + t[:, None] * d)) ** 2
+        dist2 = sq[:, 0] + sq[:, 1]
+        if within < np.inf:
+            # A lane's nearest segment is among those this close, so its entry does not change.
+            near = np.flatnonzero(dist2 <= within * within * (1.0 + 1e-9))
+            if len(near) == 0:
+                return np.zeros(0, dtype=np.int64), empty, empty, empty
+            segs, d, rel, t, dist2, lanes = segs[near], d[near], rel[near], t[near], dist2[near], lanes[near]
         order = np.lexsort((dist2, lanes))
         first = np.ones(len(order), dtype=bool)
         first[1:] = lanes[order][1:] != lanes[order][:-1]
@@ -116,7 +128,7 @@ class TownNetwork(RoadNetwork):
 
         :return: lane ids, ``s`` [m], lane heading there [rad].
         """
-        ids, s, lat, h = self.locate(point)
+        ids, s, lat, h = self.locate(point, within=self._max_half_width + margin)
         inside = np.abs(lat) <= self.lane_width[ids] / 2 + margin
         inside &= (s >= -margin) & (s <= self.lane_length[ids] + margin)
         return ids[inside], s[inside], h[inside]

@@ -107,11 +107,9 @@ class Pedestrians:
                     )
             if not walk:
                 self._started[cw.id] = False
+        if self.walkers:
+            at = [(float(v.position[0]), float(v.position[1]), v) for v in vehicles]  # once, as plain floats
         for w in self.walkers:
-            near = [
-                v
-                for v in vehicles
-                if abs(v.position[0] - w.position[0]) + abs(v.position[1] - w.position[1]) < STEP_CANDIDATES
-            ]
-            w.step(dt, near)
+            x, y = float(w.position[0]), float(w.position[1])
+            w.step(dt, [v for vx, vy, v in at if abs(vx - x) + abs(vy - y) < STEP_CANDIDATES])
         self.walkers = [w for w in self.walkers if not w.done and np.linalg.norm(w.position - ego_xy) < 200.0]

@@ -70,7 +70,9 @@ class Car(Vehicle):
     def __init__(self, road, town: Town, path: LanePath, speed: float, params: DriverParams) -> None:
         rec = town.lane(path.lanes[0])
         pos = rec.lane.position(path.s, 0.0)
-        super().__init__(road, pos, rec.lane.heading_at(path.s), speed)
+        # No road at first: highway-env would search the closest lane, which the path already gives.
+        super().__init__(None, pos, rec.lane.heading_at(path.s), speed)
+        self.road = road
         self.town = town
         self.path = path
         self.params = params
@@ -141,18 +143,34 @@ class Traffic:
         # Spawn points binned in a grid, so a spawn search looks at the ego's surroundings only.
         self._cell = 2.0 * config.radius
         keys = np.floor(self._pts / self._cell).astype(np.int64)
-        self._bins: dict[tuple[int, int], np.ndarray] = {}
+        self._bins: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}  # cell -> (indices, points)
         for key in np.unique(keys, axis=0):
-            self._bins[(int(key[0]), int(key[1]))] = np.flatnonzero(np.all(keys == key, axis=1))
+            idx = np.flatnonzero(np.all(keys == key, axis=1))
+            self._bins[(int(key[0]), int(key[1]))] = (idx, self._pts[idx])
 
     def _points_near(self, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Indices of spawn points within ``radius`` of ``centre`` and their distances [m]."""
-        ci, cj = (int(np.floor(centre[0] / self._cell)), int(np.floor(centre[1] / self._cell)))
-        parts = [self._bins[k] for k in ((ci + a, cj + b) for a in (-1, 0, 1) for b in (-1, 0, 1)) if k in self._bins]
+        cell, r = self._cell, self.cfg.radius
+        x, y = float(centre[0]), float(centre[1])
+        ci, cj = math.floor(x / cell), math.floor(y / cell)
+        parts = []
+        for a in (-1, 0, 1):
+            for b in (-1, 0, 1):
+                part = self._bins.get((ci + a, cj + b))
+                if part is None:
+                    continue
+                # A cell whose nearest point is a radius away or more holds no point within it.
+                dx = max((ci + a) * cell - x, 0.0, x - (ci + a + 1) * cell)
+                dy = max((cj + b) * cell - y, 0.0, y - (cj + b + 1) * cell)
+                if dx * dx + dy * dy < r * r:
+                    parts.append(part)
         if not parts:
             return np.zeros(0, np.int64), np.zeros(0)
-        idx = np.concatenate(parts)
-        d = np.linalg.norm(self._pts[idx] - centre[None], axis=1)
+        if len(parts) == 1:
+            idx, pts = parts[0]
+        else:
+            idx, pts = np.concatenate([i for i, _ in parts]), np.concatenate([q for _, q in parts])
+        d = np.linalg.norm(pts - centre[None], axis=1)
         keep = d < self.cfg.radius
         return idx[keep], d[keep]
 
@@ -180,15 +198,22 @@ class Traffic:
         cand = idx[d > lo]
         if len(cand) == 0:
             return
+        if len(self.cars) >= want:
+            return
         tries = 0
-        bodies = [c.position for c in self.cars] + [ego.position]
+        # Each candidate's distance to the nearest body [m], kept up to date as cars are added:
+        # a try then costs a look-up, not a distance to every body (most tries fail in a busy town).
+        bodies = np.array([c.position for c in self.cars] + [ego.position], float)
+        pts = self._pts[cand]
+        nearest = np.linalg.norm(pts[:, None, :] - bodies[None, :, :], axis=2).min(axis=1)
         followers = [(c, dict(c.path.ahead(self.town, FOLLOW_HORIZON))) for c in self.cars]
         followers.append((ego, route_offsets(self.town, ego, FOLLOW_HORIZON)))
         while len(self.cars) < want and tries < 3 * want + 10:
             tries += 1
-            k = int(cand[self.rng.integers(len(cand))])
+            j = int(self.rng.integers(len(cand)))
+            k = int(cand[j])
             pos = self._pts[k]
-            if bodies and np.min(np.linalg.norm(np.array(bodies) - pos[None], axis=1)) < cfg.spawn_spacing:
+            if nearest[j] < cfg.spawn_spacing:
                 continue
             if len(ego_path_xy) and np.linalg.norm(pos - centre) < cfg.path_guard:
                 if np.min(np.linalg.norm(ego_path_xy - pos[None], axis=1)) < 3.0:
@@ -216,7 +241,7 @@ class Traffic:
             car.serial = self._serial
             self._serial += 1
             self.cars.append(car)
-            bodies.append(pos)
+            nearest = np.minimum(nearest, np.linalg.norm(pts - pos[None], axis=1))
 
     def _too_close_ahead(self, other, offsets: dict[int, float], lane: int, s: float, speed: float) -> bool:
         """Whether a car put at ``s`` [m] on ``lane`` at ``speed`` [m/s] would be ahead of ``other`` (whose
@@ -307,13 +332,16 @@ def build_occupancy(
         if len(path.lanes) > 1 and path.s > length - v.LENGTH:
             nxt = path.s - length
             on_lane.setdefault(path.lanes[1], []).append((nxt, v.LENGTH / 2, max(v.speed, 0.0), v))
+        expert = getattr(v, "expert", None)  # only the ego changes lanes
+        if expert is None:
+            continue
         # A driver signalling a lane change is a leader for the target lane's followers,
         # which then open the gap it needs (courtesy; see Driver.leader_gap).
-        request = getattr(getattr(v, "expert", None), "merge_request", None)
+        request = getattr(expert, "merge_request", None)
         if request is not None:
             on_lane.setdefault(request[0], []).append((request[1], v.LENGTH / 2, max(v.speed, 0.0), v))
         # Mid lane change, the body still covers the lane it leaves.
-        for leaving in getattr(getattr(v, "expert", None), "changing_from", ()):
+        for leaving in getattr(expert, "changing_from", ()):
             s_old = float(town.lane(leaving).lane.local_coordinates(v.position)[0])
             on_lane.setdefault(leaving, []).append((s_old, v.LENGTH / 2, max(v.speed, 0.0), v))
     wall: dict[int, str] = {}

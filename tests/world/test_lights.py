@@ -36,7 +36,9 @@ def test_pedestrian_phase_holds_all_vehicles_red():
 def test_vectorised_lights_match_phase_state(walk_grid):
     ep = empty_episode(walk_grid)
     lc: LightController = ep.lights
-    for t in np.arange(0.0, 200.0, 0.7):
+    # At the simulator's 0.1 s steps, as an episode asks: the lamps are recomputed only where
+    # one changes, and a change missed or seen late fails here.
+    for t in np.arange(0.0, 200.0, 0.1):
         lc.update(float(t))
         ref = [phase_state(lc._plan(h.junction), h.group, float(t), lc.ped[h.junction]) for h in lc.heads]
         assert np.array_equal(lc.state, np.array(ref, np.int8))
