@@ -676,8 +676,12 @@ class Driver:
         block_at = min(block_at, self.junction_stop(me, path, occ, claims, passage), extra_stop)
         if block_at < math.inf:
             acc = min(acc, idm(v, v0, max(block_at - me.LENGTH / 2, 0.1), v, p))
-        last, off = ahead[-1]
-        remaining = off + self.town.network.lengths[last] if len(ahead) == len(path.lanes) else math.inf
+        # Every lane of the path within the horizon: the path ends that far ahead. None within it (a
+        # driver far behind its path's start, as an agent-driven ego can be): nothing ends.
+        remaining = math.inf
+        if ahead and len(ahead) == len(path.lanes):
+            last, off = ahead[-1]
+            remaining = off + self.town.network.lengths[last]
         if remaining < max(40.0, v * v / 4.0 + 20.0):
             acc = min(acc, idm(v, v0, max(remaining - me.LENGTH / 2, 0.1), v, p))
         return steer, min(max(acc, ACC_MIN), ACC_MAX)

@@ -151,3 +151,18 @@ def test_bodies_overlap_is_the_separating_axis_test_of_the_two_footprints():
         b = _Box(*rng.uniform(-5, 5, 2), rng.uniform(-4, 4), rng.uniform(0.4, 5), rng.uniform(0.4, 2.5))
         c = _Box(0.0, 0.0, rng.uniform(-4, 4), rng.uniform(0.4, 5), rng.uniform(0.4, 2.5))
         assert geo.bodies_overlap(b, c) == geo.polygons_overlap(geo.footprint(b), geo.footprint(c))
+
+
+def test_a_driver_far_behind_its_path_start_still_drives(small_grid):
+    """An agent can take the ego far from the lanes its expert tracks (``php eval`` on routes42-034
+    with the php agent): the path's first lane then starts beyond every horizon, and the driver
+    sees nothing on it, rather than failing. With the road clear it accelerates."""
+    ep = empty_episode(small_grid)
+    rec = next(r for r in small_grid.lanes if not r.junction and r.length > 50.0)
+    car = add_car(ep, [rec.id], s=-200.0, speed=5.0)
+    vehicles = [*ep.traffic.cars, ep.ego]
+    occ = build_occupancy(small_grid, vehicles, [], [], ep.lights.state, ep.reservations)
+    claims = build_claims(small_grid, vehicles)
+    assert car.path.ahead(small_grid, 100.0) == []
+    steer, acc = car.driver.controls(car, car.path, occ, claims)
+    assert np.isfinite(steer) and acc > 0.0
