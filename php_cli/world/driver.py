@@ -65,6 +65,15 @@ def local_coordinates_near(lane, position: np.ndarray, s_hint: float) -> tuple[f
     return near(position, s_hint) if near is not None else lane.local_coordinates(position)
 
 
+def _span(cum: list[float], s0: float, s1: float) -> tuple[int, int]:
+    """Vertex slice [i0, i1) a path window from ``s0`` to ``s1`` [m] is cut from, given the arc length
+    ``cum`` at each vertex: at least the last two vertices."""
+    n = len(cum)
+    i0 = max(bisect_left(cum, s0) - 1, 0)  # bisect_left: np.searchsorted's default side
+    i1 = min(bisect_left(cum, s1) + 1, n)
+    return (i0, i1) if i1 - i0 >= 2 else (n - 2, n)
+
+
 @dataclass
 class LanePath:
     """Where a driver is going: the lanes ahead, starting with the one it is on."""
@@ -113,12 +122,8 @@ class LanePath:
     def window(self, town: Town, s0: float, s1: float) -> tuple[np.ndarray, np.ndarray]:
         """The path's centre polyline between ``s0`` and ``s1`` [m] (measured like ``s``), starting at ``s0``."""
         poly, cum, lists = self._arc(town)
-        i0 = max(bisect_left(lists[0], s0) - 1, 0)  # bisect_left: np.searchsorted's default side
-        i1 = min(bisect_left(lists[0], s1) + 1, len(poly))
+        i0, i1 = _span(lists[0], s0, s1)
         pts = poly[i0:i1]
-        if len(pts) < 2:
-            pts = poly[-2:]
-            i0 = len(poly) - 2
         # geo.interpolate(poly, [max(s0, 0.0)]), on the kept arc lengths.
         head = np.array([geo.interp_xy(*lists, min(max(s0, 0.0), lists[0][-1]))])
         rest = pts[cum[i0 : i0 + len(pts)] > s0]
@@ -128,11 +133,8 @@ class LanePath:
     def window_bounds(self, town: Town, s0: float, s1: float) -> tuple[tuple[float, float], tuple[float, float]]:
         """Corners (min x, min y) and (max x, max y) [m] of a box holding :meth:`window` (s0, s1),
         without building it: the box of the vertices the window is cut from."""
-        poly, _, lists = self._arc(town)
-        i0 = max(bisect_left(lists[0], s0) - 1, 0)
-        i1 = min(bisect_left(lists[0], s1) + 1, len(poly))
-        if i1 - i0 < 2:
-            i0, i1 = len(poly) - 2, len(poly)
+        _, _, lists = self._arc(town)
+        i0, i1 = _span(lists[0], s0, s1)
         xs, ys = lists[1][i0:i1], lists[2][i0:i1]
         return (min(xs), min(ys)), (max(xs), max(ys))
 
@@ -340,17 +342,13 @@ class Driver:
         """
         x0, y0 = float(me.position[0]), float(me.position[1])
         limit = horizon + 5.0
-        near = [
-            k
-            for k, (x, y) in enumerate(occ.walker_points())
-            if math.sqrt((x - x0) * (x - x0) + (y - y0) * (y - y0)) < limit
-        ]
+        pts = occ.walker_points()
+        near = [k for k, (x, y) in enumerate(pts) if math.sqrt((x - x0) * (x - x0) + (y - y0) * (y - y0)) < limit]
         if not near:
             return np.inf
         reach = me.WIDTH / 2 + 1.0
         # |lateral| is the distance to the window's polyline: a walker outside the box cannot be in the way.
         (lx, ly), (hx, hy) = path.window_bounds(self.town, path.s - 2.0, path.s + horizon)
-        pts = occ.walker_points()
         keep = [k for k in near if lx - reach <= pts[k][0] <= hx + reach and ly - reach <= pts[k][1] <= hy + reach]
         if not keep:
             return np.inf
