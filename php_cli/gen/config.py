@@ -51,6 +51,7 @@ class GenConfig:
     image_size: tuple[int, int] = field(  # camera image width, height [px]: W or WxH
         default=(224, 224), metadata={"parse": parse_image_size, "metavar": "W[xH]", "default_help": "224x224"}
     )
+    focus_camera: bool = False  # a fifth, narrow (30 deg) front view for the traffic lights, stored as image.focus
     image_format: str = field(default="jpg", metadata={"metavar": "[jpg|png]"})  # image encoding
     jpeg_quality: int = 90  # 0..100
     fps: float = 2.0  # recorded frames per second of simulated time [Hz]

@@ -27,7 +27,7 @@ import pyarrow as pa
 
 from php_cli.gen.config import GenConfig
 from php_cli.gen.schema import frames_table
-from php_cli.sensors.camera import CAMERA_NAMES, CameraRig
+from php_cli.sensors.camera import CameraRig
 from php_cli.sensors.imu import gps_readings, imu_readings
 from php_cli.sensors.render import opencv_threads, render_views
 from php_cli.sensors.weather import get_weather
@@ -64,7 +64,7 @@ def work_plan(cfg: GenConfig, num_shards: int = 1, shard_index: int = 0) -> list
 
 def camera_rig(cfg: GenConfig) -> CameraRig:
     width, height = cfg.image_size
-    return CameraRig.default(width=width, height=height)
+    return CameraRig.default(focus=cfg.focus_camera, width=width, height=height)
 
 
 @dataclass
@@ -208,7 +208,7 @@ def render_and_encode(
         if cfg.image_format == "jpg"
         else (".png", [cv2.IMWRITE_PNG_COMPRESSION, 3])
     )
-    out: dict[str, list[bytes]] = {name: [] for name in CAMERA_NAMES}
+    out: dict[str, list[bytes]] = {name: [] for name in rig.names}
     with opencv_threads(1):  # faster for views this small, and fair to the other worker processes
         for k, scene in enumerate(scenes):
             t0 = time.perf_counter()
@@ -218,7 +218,7 @@ def render_and_encode(
                 # The first frame of an episode fills the renderer's caches (weather maps, the
                 # lanes' shapes, ground cells): kept apart so benchmarks can show it.
                 timings["render_first"] += t1 - t0
-            for name in CAMERA_NAMES:
+            for name in rig.names:
                 ok, buf = cv2.imencode(ext, cv2.cvtColor(views[name], cv2.COLOR_RGB2BGR), params)
                 if not ok:
                     raise RuntimeError(f"cannot encode the {name} image as {cfg.image_format}")

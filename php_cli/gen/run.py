@@ -19,11 +19,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import pyarrow as pa
+
 from php_cli.dataset.format import DatasetError, atomic_write_json
 from php_cli.dataset.writer import MAX_SHARD_BYTES, DatasetWriter
 from php_cli.gen.config import ConfigError, GenConfig
 from php_cli.gen.episode import EpisodeResult, WorkUnit, camera_rig, generate_episode, work_plan
-from php_cli.gen.schema import RAW_FRAME_SCHEMA
+from php_cli.gen.schema import raw_frame_fields
 
 RUN_CONFIG_PATH = "meta/gen_config.json"
 KEY_FIELDS = ("town", "seed")
@@ -151,7 +153,7 @@ def generate_dataset(cfg: GenConfig, opts: RunOptions) -> dict[str, Any]:
     writer = DatasetWriter(
         opts.out,
         "raw",
-        RAW_FRAME_SCHEMA,
+        pa.schema(raw_frame_fields(camera_rig(cfg).names)),
         dataset_info(cfg, opts),
         key_fields=KEY_FIELDS,
         max_shard_bytes=opts.max_shard_bytes,

@@ -30,17 +30,21 @@ def _f(name: str, type_: pa.DataType, unit: str | None, description: str) -> pa.
 
 IMAGE_COLUMNS = [f"image.{name}" for name in CAMERA_NAMES]
 
-RAW_FRAME_FIELDS: list[pa.Field] = [
+
+def _image_field(name: str) -> pa.Field:
+    return _f(f"image.{name}", pa.binary(), None, f"{name} camera image, RGB, encoded as in info.json image_format "
+              "(JPEG or PNG)")  # fmt: skip
+
+
+_HEAD_FIELDS: list[pa.Field] = [
     _f("episode_index", pa.int64(), None, "episode of this frame"),
     _f("frame_index", pa.int64(), None, "frame number within its episode, from 0"),
     _f("timestamp", pa.float64(), "s", "simulated time of the frame since the episode started"),
     _f("town", pa.string(), None, "town name (php towns)"),
     _f("seed", pa.int64(), None, "episode seed: (town, seed) reproduces the episode"),
     _f("weather", pa.string(), None, "weather preset the cameras render"),
-    *[
-        _f(col, pa.binary(), None, f"{name} camera image, RGB, encoded as in info.json image_format (JPEG or PNG)")
-        for col, name in zip(IMAGE_COLUMNS, CAMERA_NAMES, strict=True)
-    ],
+]
+_TAIL_FIELDS: list[pa.Field] = [
     _f("ego.speed", pa.float32(), "m/s", "ego speed"),
     _f("imu.accel", pa.list_(pa.float32(), 2), "m/s^2", "IMU acceleration in the ego frame: longitudinal, lateral"),
     _f("imu.yaw_rate", pa.float32(), "rad/s", "IMU yaw rate, counter-clockwise positive"),
@@ -50,6 +54,14 @@ RAW_FRAME_FIELDS: list[pa.Field] = [
     _f("control.acceleration", pa.float32(), "m/s^2", "expert's acceleration from this frame on, clipped to [-6, 3]"),
     *RAW_SCENE_FIELDS,
 ]
+
+
+def raw_frame_fields(cameras: Sequence[str] = CAMERA_NAMES) -> list[pa.Field]:
+    """The raw frame's fields with one image column per camera, in ``cameras`` order."""
+    return [*_HEAD_FIELDS, *(_image_field(name) for name in cameras), *_TAIL_FIELDS]
+
+
+RAW_FRAME_FIELDS: list[pa.Field] = raw_frame_fields()  # the default rig's four cameras
 RAW_FRAME_SCHEMA = pa.schema(RAW_FRAME_FIELDS)
 
 
@@ -68,13 +80,14 @@ def frames_table(
     controls: np.ndarray,
     scenes: Sequence[SceneState],
 ) -> pa.Table:
-    """One episode's frames as a table of ``RAW_FRAME_SCHEMA``.
+    """One episode's frames as a table of ``raw_frame_fields(images)`` (``RAW_FRAME_SCHEMA`` for the four cameras).
 
-    :param images: encoded images per camera name, one per frame
+    :param images: encoded images per camera name, one per frame, in rig order
     :param controls: (F, 2) steering [rad], acceleration [m/s^2]
     """
     n = len(scenes)
-    types = {f.name: f.type for f in RAW_FRAME_FIELDS}
+    fields = raw_frame_fields(list(images))
+    types = {f.name: f.type for f in fields}
 
     def xy(values: np.ndarray, name: str) -> pa.Array:
         type_ = types[name]
@@ -89,7 +102,7 @@ def frames_table(
         "town": pa.array([town] * n, pa.string()),
         "seed": pa.array(np.full(n, seed, np.int64)),
         "weather": pa.array([weather] * n, pa.string()),
-        **{f"image.{name}": pa.array(list(images[name]), pa.binary()) for name in CAMERA_NAMES},
+        **{f"image.{name}": pa.array(list(images[name]), pa.binary()) for name in images},
         "ego.speed": pa.array(np.asarray(speed, np.float32)),
         "imu.accel": xy(np.asarray(accel, np.float32), "imu.accel"),
         "imu.yaw_rate": pa.array(np.asarray(yaw_rate, np.float32)),
@@ -99,4 +112,4 @@ def frames_table(
         "control.acceleration": pa.array(np.asarray(controls[:, 1], np.float32)),
         **scenes_to_columns(scenes),
     }
-    return pa.Table.from_arrays([columns[f.name] for f in RAW_FRAME_FIELDS], schema=RAW_FRAME_SCHEMA)
+    return pa.Table.from_arrays([columns[f.name] for f in fields], schema=pa.schema(fields))

@@ -29,6 +29,7 @@ from php_cli.world.scene import AGENT_PEDESTRIAN, AGENT_VEHICLE, SIGNAL_GREEN, S
 # Faces: top, bottom, front, rear, left, right.
 FACES = np.array([[4, 5, 6, 7], [0, 3, 2, 1], [0, 3, 7, 4], [1, 5, 6, 2], [0, 4, 5, 1], [3, 2, 6, 7]])
 ALL, FRONT_ONLY, REAR_ONLY = 0b111111, 0b000100, 0b001000
+FAR_HEAD_RANGE = 60.0  # a junction's opposite stop line is at most this far ahead of an approach's [m]
 LIGHT_POLE_HEIGHT = 3.0  # the lamp housing spans 3.0-4.0 m above the ground [m]
 TRUCK_LENGTH = 6.5  # vehicles longer than this get no separate cabin [m]
 
@@ -242,16 +243,39 @@ def _agent_quads(agents, idx: np.ndarray) -> tuple:
 _LIGHT_GEOMETRY: dict[bytes, tuple] = {}  # light set geometry -> its quads, all but the lamp colours
 
 
+def light_heads(lights) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the signal heads stand: (K, 2) pole foot [m], (K,) facing heading [rad], (K,) index of their light.
+
+    Every approach has a head right of its stop line and, where the junction has an
+    opposite approach, a second one on the far side, right of the exit lanes (a far-side
+    signal, as many countries put up): once a car stands at the line, the near head is
+    beside it, out of every camera's view, and the far head is what it reads.
+    """
+    h = lights.heading.astype(float)
+    fwd = np.stack([np.cos(h), np.sin(h)], axis=-1)
+    right = np.stack([np.sin(h), -np.cos(h)], axis=-1)
+    xy = lights.xy.astype(float)
+    side = (lights.width.astype(float)[:, None] / 2 + 0.8) * right
+    # The opposite approach of light i: facing the other way, ahead of it, on the same road.
+    rel = xy[None, :, :] - xy[:, None, :]  # (i, j, 2)
+    ahead = np.einsum("ijk,ik->ij", rel, fwd)
+    across = np.abs(np.einsum("ijk,ik->ij", rel, -right))
+    opposite = (fwd @ fwd.T < -0.9) & (ahead > 3.0) & (ahead < FAR_HEAD_RANGE) & (across < lights.width[:, None] + 6.0)
+    far = np.where(opposite, ahead, np.inf).min(1)
+    has_far = np.isfinite(far)
+    far_base = xy[has_far] + far[has_far, None] * fwd[has_far] + side[has_far]
+    base = np.concatenate([xy + side, far_base])
+    return base, np.concatenate([h, h[has_far]]), np.concatenate([np.arange(len(h)), np.flatnonzero(has_far)])
+
+
 def _light_quads(lights, ego: np.ndarray, max_distance: float) -> tuple | None:
     """The traffic lights within ``max_distance`` as quads, lamps coloured by their state."""
-    h = lights.heading.astype(float)
-    right = np.stack([np.sin(h), -np.cos(h)], axis=-1)
-    base = lights.xy.astype(float) + (lights.width[:, None] / 2 + 0.8) * right  # pole right of the stop line
+    base, h, owner = light_heads(lights)
     rel = base - ego[:2]
     sel = np.flatnonzero(rel[:, 0] ** 2 + rel[:, 1] ** 2 < max_distance**2)
     if not len(sel):
         return None
-    base, h = np.take(base, sel, axis=0), np.take(h, sel)
+    base, h, owner = np.take(base, sel, axis=0), np.take(h, sel), np.take(owner, sel)
     key = base.tobytes() + h.tobytes()
     geometry = _LIGHT_GEOMETRY.get(key)
     if geometry is None:
@@ -266,7 +290,7 @@ def _light_quads(lights, ego: np.ndarray, max_distance: float) -> tuple | None:
         _LIGHT_GEOMETRY[key] = geometry
     pts, normal, albedo, group, slot, order, centre = geometry
     # Lamp rows 2, 3, 4 (red, yellow, green): the lit one bright, the others dark glass tinted by their colour.
-    state = np.take(lights.state, sel)
+    state = np.take(lights.state, owner)
     lamp = slot - 2
     signal = np.array([SIGNAL_RED, SIGNAL_YELLOW, SIGNAL_GREEN])[np.clip(lamp, 0, 2)]
     on = (lamp >= 0) & (np.take(state, group) == signal)

@@ -21,6 +21,7 @@ from functools import lru_cache
 import numpy as np
 
 CAMERA_NAMES = ("front", "left", "right", "back")
+FOCUS_CAMERA = "focus"  # the narrow front view for traffic lights (InterFuser's focus view; docs/deviations.md)
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,18 @@ def default_cameras(
     return tuple(CameraConfig(name, width, height, fov, x, y, z, yaw, pitch) for name, (x, y, yaw) in mounts.items())
 
 
+def focus_camera(width: int = 224, height: int = 224, fov: float = 30.0) -> CameraConfig:
+    """The narrow front camera the traffic query reads the lamps through.
+
+    A 90-degree view 224 px wide has a focal length of 112 px, so a 0.26 m lamp at 20 m
+    spans 1.5 px (0.8 px at the ``small`` preset's 128 px); at 30 degrees the focal length
+    is 418 px and the lamp 5.4 px (2.4 px at 45 m). The view turns a little right (the
+    heads stand right of the stop line) and up (the housing is 3-4 m above the ground),
+    so it holds a head 2.5 m right of the ego's lane from about 8 m on.
+    """
+    return CameraConfig(FOCUS_CAMERA, width, height, fov, x=1.0, y=0.0, z=1.6, yaw=-0.1, pitch=-0.05)
+
+
 @dataclass(frozen=True)
 class CameraRig:
     """The ego's cameras, in the order views are rendered and stored."""
@@ -113,9 +126,13 @@ class CameraRig:
         assert len(set(names)) == len(names), f"camera names must be unique: {names}"
 
     @staticmethod
-    def default(**kwargs) -> CameraRig:
-        """The four default cameras; ``kwargs`` go to :func:`default_cameras` (width, height, fov, z, pitch)."""
-        return CameraRig(default_cameras(**kwargs))
+    def default(focus: bool = False, **kwargs) -> CameraRig:
+        """The four default cameras, and the :func:`focus_camera` after them when ``focus``;
+        ``kwargs`` go to :func:`default_cameras` (width, height, fov, z, pitch)."""
+        cams = default_cameras(**kwargs)
+        if focus:
+            cams = (*cams, focus_camera(kwargs.get("width", 224), kwargs.get("height", 224)))
+        return CameraRig(cams)
 
     @property
     def names(self) -> list[str]:
