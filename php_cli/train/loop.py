@@ -11,7 +11,8 @@ steps and at each epoch's end) and ``best.pt`` (the best validation so far), bot
 written atomically, and ``curves.png``. ``--resume`` continues from ``last.pt`` and gives
 the same weights as a run that was never interrupted: the frames of epoch ``e`` are drawn
 from a generator seeded by ``(seed, e)``, and the torch, numpy and python RNG states,
-the optimiser and the scheduler are restored.
+the optimiser and the scheduler are restored. A resumed run must have the run's settings
+(``config.json``) but for ``RESUME_MAY_CHANGE`` and the same training and validation frames.
 
 Optimiser (the paper gives none): AdamW, linear warm-up then cosine decay to
 ``min_lr_ratio`` of the peak, gradient clipping by global norm; no weight decay on
@@ -71,6 +72,7 @@ class TrainConfig:
     amp: bool = True  # bfloat16 autocast on CUDA (ignored on CPU)
     stop_after: int = 0  # end this process after this many steps, as if interrupted (0: run to the end)
     init: str = ""  # a checkpoint whose weights (and network config) start the run: fine-tuning ("" = from scratch)
+    cameras: list[str] = field(default_factory=list)  # cameras the network reads ([]: every camera of the datasets)
     model: ModelConfig = field(default_factory=ModelConfig)  # the preset's, with --set model.KEY=VALUE over it
 
     def validate(self) -> TrainConfig:
@@ -224,6 +226,72 @@ def _init_config(path: Path, state: dict[str, Any], asked: ModelConfig) -> Model
     return replace(cfg, loss=asked.loss)
 
 
+# What a resumed run may set anew: how long it runs, how often it logs and saves, where it runs.
+RESUME_MAY_CHANGE = ("steps", "epochs", "stop_after", "checkpoint_every", "log_every", "workers", "device")
+
+
+def _flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _as_json(obj: Any) -> Any:
+    return json.loads(json.dumps(obj))  # tuples as lists, as config.json holds them
+
+
+def run_record(out: Path, resumed: dict[str, Any]) -> tuple[Path, dict[str, Any]]:
+    """The run's ``config.json`` (where it is, and what it holds); ``last.pt``'s copy when it is unreadable."""
+    try:
+        doc = json.loads((out / "config.json").read_text())
+        if isinstance(doc, dict) and isinstance(doc.get("train_config"), dict):
+            return out / "config.json", doc
+    except (OSError, ValueError):
+        pass
+    return out / "last.pt", {k: resumed.get(k) for k in ("train_config", "datasets", "val_dataset")}
+
+
+def check_resume_settings(where: Path, record: dict[str, Any], cfg: TrainConfig) -> None:
+    """Refuse to resume with a setting other than the run's, but for those in ``RESUME_MAY_CHANGE``."""
+    then = _flat(_as_json(record.get("train_config") or {}))
+    now = _flat(_as_json(asdict(cfg)))
+    for key, value in now.items():
+        if key in RESUME_MAY_CHANGE or key not in then or then[key] == value:
+            continue
+        raise DatasetError(
+            where,
+            f"the run has {key} = {json.dumps(then[key])}, this command {json.dumps(value)}; --resume continues a "
+            f"run with its own settings (only {', '.join('--' + k.replace('_', '-') for k in RESUME_MAY_CHANGE)} "
+            "may change): give the run's value "
+            "or start a new run",
+        )
+
+
+def _same_frames(then: list[dict[str, Any]], now: list[dict[str, Any]]) -> bool:
+    if len(then) != len(now):
+        return False
+    for a, b in zip(then, now, strict=True):
+        if a.get("frames") != b.get("frames"):
+            return False
+        same = a["fingerprint"] == b["fingerprint"] if a.get("fingerprint") and b.get("fingerprint") else None
+        if not (same if same is not None else a.get("path") == b.get("path")):
+            return False
+    return True
+
+
+def check_resume_data(where: Path, record: dict[str, Any], train: list[dict], val: list[dict]) -> None:
+    """Refuse to resume on other training or validation frames than the run's (datasets, --limit, --val)."""
+    for key, now, flag in (("datasets", train, "the same DATASETS and --limit"), ("val_dataset", val, "the same --val")):
+        then = record.get(key)
+        if isinstance(then, list) and not _same_frames(then, now):
+            names = ", ".join(f"{d.get('path')} ({d.get('frames')} frames)" for d in then) or "none"
+            raise DatasetError(where, f"the run has {key} {names}; --resume continues it on {flag}")
+
+
 def prepare_run_dir(out: Path, *, resume: bool, overwrite: bool) -> None:
     """Refuse a non-empty ``out`` unless resuming or overwriting (checked before any work)."""
     if out.exists() and not out.is_dir():
@@ -256,13 +324,15 @@ def train(
     prepare_run_dir(out, resume=resume, overwrite=overwrite)
     resumed = load_checkpoint(out / "last.pt") if resume else None
     if resumed is not None:
+        record_path, record = run_record(out, resumed)
+        check_resume_settings(record_path, record, cfg)
         model_cfg = ModelConfig.from_dict(dict(resumed["model_config"]))
     start = load_checkpoint(cfg.init) if cfg.init and resumed is None else None
     if start is not None:  # the starting network's architecture, with this run's hef / tgp switches checked
         model_cfg = _init_config(Path(cfg.init), start, model_cfg)
     train_sets = open_datasets(datasets)
     label_cfg: LabelConfig = train_sets[0].config
-    cameras = tuple(c for c in train_sets[0].camera_names)
+    cameras = tuple(cfg.cameras) or tuple(train_sets[0].camera_names)
     if resumed is not None or start is not None:
         source = out / "last.pt" if resumed is not None else Path(cfg.init)
         if (model_cfg.nd, model_cfg.np, tuple(model_cfg.bev_range)) != (
@@ -303,12 +373,14 @@ def train(
         if val_sets
         else None
     )
+    if resumed is not None:
+        check_resume_data(record_path, record, cache.sources, val_cache.sources if val_cache is not None else [])
     rig = train_sets[0].cameras
 
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     random.seed(cfg.seed)
-    model = PHPNet(model_cfg).to(device)
+    model = PHPNet(model_cfg, rig).to(device)
     loss_fn = PHPLoss(model_cfg).to(device)
     optimizer = make_optimizer(model, cfg)
     epoch_size = cfg.epoch_size or len(cache)

@@ -37,6 +37,18 @@ def one_line_error(result, *words):
     assert result.stdout == ""
 
 
+def error_after_bars(result, *words):
+    """One ``Error:`` line, the last of stderr, on a line of its own after any progress bar (closed first)."""
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.stderr and result.stdout == "", result.output
+    assert result.stderr.count("Error: ") == 1, result.stderr
+    before, _, line = result.stderr.rstrip("\n").rpartition("Error: ")
+    assert before == "" or before.endswith(("\n", "\r")), repr(result.stderr)  # not glued onto a bar
+    assert "\n" not in line and "\r" not in line, repr(line)
+    for w in words:
+        assert w in line, (w, line)
+
+
 def test_trains_one_step_from_stdin_and_prints_one_json_line(data, tmp_path):
     out = tmp_path / "run"
     label_line = json.dumps({"out": str(data / "lab10"), "frames": 3})
@@ -140,3 +152,38 @@ def test_init_refuses_a_bad_or_unfitting_checkpoint_and_writes_nothing(data, tmp
     one_line_error(run(data / "lab10", "-o", out, *TINY, "--no-hef", "--init", first / "last.pt"), "hef on")
     one_line_error(run(data / "lab10", "-o", out, *TINY, "--init", tmp_path / "none.pt"), "none.pt", "no such")
     assert not out.exists()
+
+
+def _files(folder):
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+def test_resume_with_another_setting_is_refused_naming_the_key(data, tmp_path):
+    out = tmp_path / "run"
+    assert run(data / "lab10", "-o", out, *TINY).exit_code == 0
+    before = _files(out)
+    for args, key in (
+        (["--set", "lr=0.01"], "lr"),
+        (["--preset", "small"], "preset"),
+        (["--seed", "7"], "seed"),
+        (["--set", "model.loss.plan=2"], "model.loss.plan"),
+        (["--no-tgp"], "tgp"),
+    ):
+        r = run(data / "lab10", "-o", out, *TINY, *args, "--resume")
+        one_line_error(r, str(out / "config.json"), f"the run has {key} = ", "--steps")
+        assert _files(out) == before
+    # what may change: the length of the run, logging, saving, threads, the device
+    r = run(data / "lab10", "-o", out, *TINY, "--steps", "2", "--log-every", "1", "--checkpoint-every", "5",
+            "--workers", "1", "--resume")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["steps"] == 2
+
+
+def test_resume_on_other_frames_is_refused(data, tmp_path):
+    out = tmp_path / "run"
+    assert run(data / "lab10", "-o", out, *TINY, "--limit", "4").exit_code == 0
+    before = _files(out)
+    error_after_bars(run(data / "lab10", "-o", out, *TINY, "--resume"), "datasets", "(4 frames)", "--limit")
+    error_after_bars(run(data / "lab10", "-o", out, *TINY, "--limit", "4", "--val", data / "lab10", "--resume"),
+                   "val_dataset", "--val")  # fmt: skip
+    assert _files(out) == before
