@@ -72,7 +72,6 @@ class TrainConfig:
     amp: bool = True  # bfloat16 autocast on CUDA (ignored on CPU)
     stop_after: int = 0  # end this process after this many steps, as if interrupted (0: run to the end)
     init: str = ""  # a checkpoint whose weights (and network config) start the run: fine-tuning ("" = from scratch)
-    cameras: list[str] = field(default_factory=list)  # cameras the network reads ([]: every camera of the datasets)
     model: ModelConfig = field(default_factory=ModelConfig)  # the preset's, with --set model.KEY=VALUE over it
 
     def validate(self) -> TrainConfig:
@@ -285,7 +284,10 @@ def _same_frames(then: list[dict[str, Any]], now: list[dict[str, Any]]) -> bool:
 
 def check_resume_data(where: Path, record: dict[str, Any], train: list[dict], val: list[dict]) -> None:
     """Refuse to resume on other training or validation frames than the run's (datasets, --limit, --val)."""
-    for key, now, flag in (("datasets", train, "the same DATASETS and --limit"), ("val_dataset", val, "the same --val")):
+    for key, now, flag in (
+        ("datasets", train, "the same DATASETS and --limit"),
+        ("val_dataset", val, "the same --val"),
+    ):
         then = record.get(key)
         if isinstance(then, list) and not _same_frames(then, now):
             names = ", ".join(f"{d.get('path')} ({d.get('frames')} frames)" for d in then) or "none"
@@ -332,7 +334,7 @@ def train(
         model_cfg = _init_config(Path(cfg.init), start, model_cfg)
     train_sets = open_datasets(datasets)
     label_cfg: LabelConfig = train_sets[0].config
-    cameras = tuple(cfg.cameras) or tuple(train_sets[0].camera_names)
+    cameras = tuple(c for c in train_sets[0].camera_names)
     if resumed is not None or start is not None:
         source = out / "last.pt" if resumed is not None else Path(cfg.init)
         if (model_cfg.nd, model_cfg.np, tuple(model_cfg.bev_range)) != (
@@ -380,7 +382,7 @@ def train(
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     random.seed(cfg.seed)
-    model = PHPNet(model_cfg, rig).to(device)
+    model = PHPNet(model_cfg).to(device)
     loss_fn = PHPLoss(model_cfg).to(device)
     optimizer = make_optimizer(model, cfg)
     epoch_size = cfg.epoch_size or len(cache)
