@@ -50,6 +50,15 @@ def names_from_stdin(key: str, what: str, producer: str, *, every_line: bool = F
     return names
 
 
+def end_bars() -> None:
+    """Close every tqdm bar still open (a command that failed mid-bar), so an error line starts a line of its own."""
+    tqdm_module = sys.modules.get("tqdm")
+    if tqdm_module is None:
+        return
+    for bar in list(getattr(tqdm_module.tqdm, "_instances", ())):
+        bar.close()
+
+
 def emit(obj: Any) -> None:
     """One JSON line on stdout (results go to stdout, everything else to stderr)."""
     sys.stdout.write(json.dumps(obj, sort_keys=False) + "\n")

@@ -363,11 +363,6 @@ def train(
     elif world > 1 and device.type == "cpu":
         torch.set_num_threads(max(1, (os.cpu_count() or 1) // world))
 
-    if rank == 0:
-        if not resume and out.exists() and overwrite:
-            shutil.rmtree(out)
-        out.mkdir(parents=True, exist_ok=True)
-
     show = progress and rank == 0
     cache = load_frames(train_sets, model_cfg.cameras, model_cfg.image_size, progress=show, limit=limit)
     val_cache = (
@@ -407,6 +402,11 @@ def train(
             model.load_state_dict(start["model"])
         except (KeyError, ValueError, RuntimeError) as e:
             raise CheckpointError(Path(cfg.init), f"its weights do not fit its own network config ({e})") from e
+
+    if rank == 0:  # every input read and checked: only now the run folder is made (or replaced)
+        if not resume and out.exists() and overwrite:
+            shutil.rmtree(out)
+        out.mkdir(parents=True, exist_ok=True)
 
     net = model
     if world > 1:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import pytest
 from click.testing import CliRunner
@@ -187,3 +188,34 @@ def test_resume_on_other_frames_is_refused(data, tmp_path):
     error_after_bars(run(data / "lab10", "-o", out, *TINY, "--limit", "4", "--val", data / "lab10", "--resume"),
                    "val_dataset", "--val")  # fmt: skip
     assert _files(out) == before
+
+
+def _damage(shard, how):
+    if how == "deleted":
+        shard.unlink()
+    elif how == "garbage":
+        shard.write_bytes(b"this is not a parquet file" * 40)
+    elif how == "truncated":
+        shard.write_bytes(shard.read_bytes()[: shard.stat().st_size // 2])
+    else:
+        shard.write_bytes(b"")
+
+
+@pytest.mark.parametrize(
+    "how, where",
+    [("deleted", "lab"), ("garbage", "lab"), ("truncated", "lab"), ("empty", "lab"), ("garbage", "raw"),
+     ("garbage", "val"), ("truncated", "val")],
+)  # fmt: skip
+def test_a_damaged_shard_is_an_error_after_the_bar_and_no_run_folder(data, tmp_path, how, where):
+    """Every frame is read before the run folder exists; the decode bar ends before the error line."""
+    shutil.copytree(data / "raw", tmp_path / "raw")
+    shutil.copytree(data / "lab10", tmp_path / "lab10")  # finds its raw dataset at ../raw
+    shard = tmp_path / ("raw" if where == "raw" else "lab10") / "data" / "shard-00000.parquet"
+    _damage(shard, how)
+    out = tmp_path / "run"
+    if where == "val":
+        r = run(data / "lab10", "--val", tmp_path / "lab10", "-o", out, *TINY)
+    else:
+        r = run(tmp_path / "lab10", "-o", out, *TINY)
+    error_after_bars(r, str(shard))
+    assert not out.exists()
