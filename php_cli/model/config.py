@@ -67,7 +67,8 @@ class ModelConfig:
     nd: int = 30  # N_d double-edges (from the labelled dataset)
     np: int = 20  # N_p points per double-edge (from the labelled dataset)
     bev_range: tuple[float, float, float, float] = (-20.0, -30.0, 40.0, 30.0)  # x_min, y_min, x_max, y_max [m]
-    cameras: tuple[str, ...] = ("front", "left", "right", "back")
+    cameras: tuple[str, ...] = ("front", "left", "right", "back")  # set from the training dataset by php train
+    position: str = "sine"  # token position encoding: sine (the paper's 2D sinusoid) | ray | sine+ray
     hef: bool = True  # hierarchical feature early fusion (Eq. 4-6); off: Table IV rows A/B
     tgp: bool = True  # target-guided planning (Eq. 7-8); off: plan head on f_plan alone
     target_tokens: int = 8  # points sampled along the target vector, one token each
@@ -108,6 +109,10 @@ class ModelConfig:
             raise ValueError(f"bev_range must contain the ego strictly inside, got {self.bev_range!r}")
         if not self.cameras:
             raise ValueError("cameras must name at least one camera")
+        if len(set(self.cameras)) != len(self.cameras):
+            raise ValueError(f"cameras must not repeat a name, got {list(self.cameras)}")
+        if self.position not in ("sine", "ray", "sine+ray"):
+            raise ValueError(f"position must be sine, ray or sine+ray, got {self.position!r}")
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout!r}")
         if not 0.0 < self.min_score < 1.0:

@@ -84,9 +84,9 @@ class Predictor:
         try:
             cfg = ModelConfig.from_dict(dict(state["model_config"]))
             label_config = LabelConfig.from_dict(dict(state["label_config"]))
-            model = PHPNet(cfg)
-            model.load_state_dict(state["model"])
             rig = CameraRig.from_dict(state["camera_rig"]) if state.get("camera_rig") else None
+            model = PHPNet(cfg, rig)
+            model.load_state_dict(state["model"])
         except (TypeError, ValueError, KeyError, RuntimeError) as e:
             raise CheckpointError(path, f"does not describe a network this version builds ({e})") from e
         return Predictor(model, label_config, rig, path, resolve_device(device), state)
@@ -99,7 +99,7 @@ class Predictor:
         label_config = label_config or LabelConfig()
         torch.manual_seed(seed)
         cfg = preset(preset_name, nd=label_config.nd, np=label_config.np, bev_range=tuple(label_config.bev_range))
-        return Predictor(PHPNet(cfg), label_config, camera_rig)
+        return Predictor(PHPNet(cfg, camera_rig), label_config, camera_rig)
 
     @torch.inference_mode()
     def forward_numpy(self, images: Mapping[str, np.ndarray], target_point: np.ndarray) -> dict[str, np.ndarray]:

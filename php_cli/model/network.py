@@ -21,9 +21,10 @@ from torch import nn
 from php_cli.model.backbone import ResNet, load_weights
 from php_cli.model.config import ModelConfig
 from php_cli.model.decoder import DoubleEdgeDecoder
-from php_cli.model.encoder import ImageEncoder
+from php_cli.model.encoder import ImageEncoder, feature_grid, ray_features
 from php_cli.model.hef import HEF
 from php_cli.model.tgp import TGP
+from php_cli.sensors.camera import CameraRig
 
 
 def _head(dim: int, out: int) -> nn.Sequential:
@@ -35,24 +36,40 @@ def _branch(dim: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(dim, dim), nn.ReLU(inplace=True), nn.Linear(dim, dim), nn.LayerNorm(dim))
 
 
+def network_rig(cameras: tuple[str, ...], rig: CameraRig | None) -> CameraRig:
+    """The cameras ``cameras`` of ``rig`` (else of gen-data's default rig, focus camera included), in that order."""
+    rig = rig or CameraRig.default(focus=True)
+    missing = [c for c in cameras if c not in rig.names]
+    if missing:
+        raise ValueError(f"the camera rig has no camera(s) {', '.join(missing)} that the network reads")
+    return CameraRig(tuple(rig[name] for name in cameras))
+
+
 class PHPNet(nn.Module):
-    def __init__(self, cfg: ModelConfig) -> None:
+    def __init__(self, cfg: ModelConfig, rig: CameraRig | None = None) -> None:
+        """``rig``: the cameras' geometry, read by the ray position encoding (``cfg.position``); a
+        checkpoint keeps the rays it was trained with."""
         super().__init__()
         self.cfg = cfg
         e = cfg.embed_dim
         self.backbone = ResNet(cfg.backbone, cfg.width)
         if cfg.pretrained:
             load_weights(self.backbone, cfg.pretrained)
+        x0, y0, x1, y1 = cfg.bev_range
+        rays = None
+        if "ray" in cfg.position:
+            cams = tuple(network_rig(tuple(cfg.cameras), rig))
+            rays = ray_features(cams, feature_grid(cfg.image_size), (max(abs(x0), x1), max(abs(y0), y1)))
         self.encoder = ImageEncoder(
-            self.backbone.out_channels, e, cfg.enc_layers, cfg.heads, cfg.ffn_dim, cfg.dropout, len(cfg.cameras)
-        )
+            self.backbone.out_channels, e, cfg.enc_layers, cfg.heads, cfg.ffn_dim, cfg.dropout, len(cfg.cameras),
+            cfg.position, rays,
+        )  # fmt: skip
         self.decoder = DoubleEdgeDecoder(cfg.nd, cfg.np, e, cfg.dec_layers, cfg.heads, cfg.ffn_dim, cfg.dropout)
         self.points_head = _head(e, 2)
         self.exist_head = _head(e, 1)
         self.int_branch, self.dir_branch, self.occ_branch = _branch(e), _branch(e), _branch(e)
         self.int_head, self.dir_head, self.occ_head = nn.Linear(e, 1), nn.Linear(e, 1), nn.Linear(e, 1)
         self.hef = HEF() if cfg.hef else None
-        x0, y0, x1, y1 = cfg.bev_range
         self.tgp = (
             TGP(
                 e,
