@@ -27,7 +27,8 @@ error messages read the same everywhere:
     :func:`php_cli.dataset.config_io.config_from_dict` (the code that reads a config back
     from an artefact) and the class's ``check()`` runs once. Bad input raises
     :class:`~php_cli.cli.common.BadInput` (exit 2) with one line naming the file or
-    option and the key: ``Error: run.json: traffic.max_cars: must be a number, not
+    option and the key (a NaN or infinite number the user gave is refused here, for
+    every command): ``Error: run.json: traffic.max_cars: must be a number, not
     'many'``, ``Error: --nd: must be an integer >= 1, got 0``, ``Error: run.json: unknown
     key 'frame'; known keys: ...``. ``check()`` (or ``validate()``) should raise
     ``ConfigError(key, message)`` so the message names where the bad value came from; a
@@ -62,6 +63,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import math
 import tokenize
 import typing
 from collections.abc import Callable, Iterable, Mapping
@@ -349,6 +351,28 @@ def _under(base: Mapping[str, Any], data: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _non_finite(value: Any) -> float | None:
+    """The first NaN or infinite number in ``value`` (a number, a sequence, a mapping or a config), else None."""
+    if isinstance(value, float):
+        return None if math.isfinite(value) else value
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        value = [getattr(value, f.name) for f in dataclasses.fields(value)]
+    elif isinstance(value, Mapping):
+        value = list(value.values())
+    if isinstance(value, list | tuple):
+        for item in value:
+            found = _non_finite(item)
+            if found is not None:
+                return found
+    return None
+
+
+def _value_at(cfg: Any, key: str) -> Any:
+    for part in key.split("."):
+        cfg = cfg.get(part) if isinstance(cfg, Mapping) else getattr(cfg, part, None)
+    return cfg
+
+
 def resolve_config(
     cls: type,
     params: Mapping[str, Any],
@@ -393,6 +417,10 @@ def resolve_config(
 
     try:
         cfg = config_from_dict(cls, _under(base(data), data) if base is not None else data)
+        for key in source:  # NaN and infinity are refused wherever the user gave them (nan compares false)
+            bad = _non_finite(_value_at(cfg, key))
+            if bad is not None:
+                raise ConfigError(key, f"must be a finite number, not {bad}")
         check = getattr(cfg, "check", None) or getattr(cfg, "validate", None)
         if check is not None:
             check()

@@ -79,6 +79,11 @@ class TrainConfig:
             v = getattr(self, f.name)
             if f.type in ("int", "float") and (not isinstance(v, (int, float)) or isinstance(v, bool)):
                 raise ValueError(f"{f.name} must be a number, got {v!r}")
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ConfigError(f.name, f"must be a finite number, not {v}")
+        for key, v in _flat(asdict(self.model), "model.").items():
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ConfigError(key, f"must be a finite number, not {v}")
         if self.epochs < 1 and self.steps < 1:
             raise ValueError("give epochs >= 1 or steps >= 1")
         if self.batch_size < 1:

@@ -219,3 +219,32 @@ def test_a_damaged_shard_is_an_error_after_the_bar_and_no_run_folder(data, tmp_p
         r = run(tmp_path / "lab10", "-o", out, *TINY)
     error_after_bars(r, str(shard))
     assert not out.exists()
+
+
+def test_a_non_finite_number_is_refused_before_anything_is_written(data, tmp_path):
+    out = tmp_path / "run"
+    config = tmp_path / "train.json"
+    config.write_text('{"grad_clip": NaN}')
+    for args, where in (
+        (["--set", "weight_decay=NaN"], "--set weight_decay"),
+        (["--lr", "inf"], "--lr"),
+        (["--set", "model.loss.plan=Infinity"], "--set model.loss.plan"),
+        (["--config", config], f"{config}: grad_clip"),
+    ):
+        one_line_error(run(data / "lab10", "-o", out, *TINY, *args), f"{where}: must be a finite number")
+        assert not out.exists()
+
+
+def test_train_config_validate_refuses_non_finite_numbers_by_key():
+    from php_cli.dataset.config_io import ConfigError
+    from php_cli.model.config import ModelConfig
+    from php_cli.train.loop import TrainConfig
+
+    with pytest.raises(ConfigError) as e:
+        TrainConfig(weight_decay=float("nan")).validate()
+    assert e.value.key == "weight_decay"
+    model = ModelConfig()
+    model.loss.plan = float("inf")
+    with pytest.raises(ConfigError) as e:
+        TrainConfig(model=model).validate()
+    assert e.value.key == "model.loss.plan"
