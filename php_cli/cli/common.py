@@ -6,10 +6,12 @@ Config dataclasses become options through ``php_cli.cli.config``.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import click
@@ -77,12 +79,37 @@ def echo_warnings() -> Iterator[None]:
                 click.echo(f"Warning: {w.message}", err=True)
 
 
+def check_output_place(path: str | os.PathLike, option: str = "-o/--output") -> None:
+    """BadInput unless ``path`` can be made or written: the nearest folder of it (itself when it is
+    one, else the nearest existing folder above it) must be a folder the user can write in.
+
+    Also the folder above an existing ``path``, where outputs are staged and swapped in.
+    """
+    path = Path(path)
+    places = [path, path.parent] if path.exists() else [path]
+    for place in places:
+        near = place
+        while not near.exists() and near != near.parent:
+            near = near.parent
+        if place is path and path.exists() and not path.is_dir():
+            continue  # an existing file: its folder is checked next
+        if not near.is_dir():
+            raise BadInput(f"{option} {path}: {near} is a file, not a folder")
+        if not os.access(near, os.W_OK | os.X_OK):
+            raise BadInput(f"{option} {path}: cannot write in {near} (permission denied)")
+
+
 def output_option(*aliases: str, required: bool = True, what: str = "output dataset folder", **kwargs: Any):
-    """``-o/--output`` (plus ``aliases`` such as ``--out``); a missing one is a one-line error (exit 2)."""
+    """``-o/--output`` (plus ``aliases`` such as ``--out``); a missing one, or one that cannot be written
+    (under a file, in a folder the user cannot write), is a one-line error (exit 2). ``-`` (stdout) passes."""
 
     def check(ctx: click.Context, param: click.Parameter, value: str | None) -> str | None:
-        if value is None and required and not ctx.resilient_parsing:
+        if ctx.resilient_parsing:
+            return value
+        if value is None and required:
             raise BadInput(f"-o/--output: missing; name the {what}")
+        if value is not None and value != "-":
+            check_output_place(value)
         return value
 
     kwargs.setdefault("help", f"The {what}{'' if required else ' (optional)'}.")

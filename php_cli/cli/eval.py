@@ -17,6 +17,7 @@ from php_cli.cli.common import (
     echo_warnings,
     emit,
     names_from_stdin,
+    output_option,
     overwrite_option,
     resume_option,
     workers_option,
@@ -192,7 +193,7 @@ def run_open_loop_cli(
 )
 @click.option("--checkpoint", type=str, default=None, help="The php agent's checkpoint (- reads php train's line).")
 @click.option("--suite", type=str, default=None, help="Route suite: short, long, routes42, or a suite JSON file.")
-@click.option("-o", "--output", type=str, default=None, help="The run folder.")
+@output_option(required=False, what="run folder", help="The run folder.")
 @click.option("--routes", "routes_slice", type=str, default=None, help="Evaluate only routes i:j of the suite.")
 @click.option("--record", is_flag=True, help="Write OUT/videos/NNN.mp4 per route.")
 @click.option(
@@ -309,11 +310,14 @@ def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, 
         agent = spec.make()
     except (DatasetError, ValueError) as e:  # a checkpoint the agent cannot use, or no such agent here
         raise BadInput(str(e)) from None
-    if replace:
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
-    if not (out / "run.json").exists():
-        cl.write_json_atomic(out / "run.json", identity)
+    try:
+        if replace:
+            shutil.rmtree(out)
+        out.mkdir(parents=True, exist_ok=True)
+        if not (out / "run.json").exists():
+            cl.write_json_atomic(out / "run.json", identity)
+    except OSError as e:  # what check_output_place cannot foresee (a full disk, a read-only file system)
+        raise BadInput(f"{e.filename or out}: cannot write the run folder ({e.strerror or e})") from None
     click.echo(f"eval: {agent_kind} on {suite.name} v{suite.version}, {len(indices)} routes -> {out}", err=True)
     cl.evaluate(suite, indices, out, spec=spec, config=config, agent=agent if workers == 1 else None,
                 workers=workers, record=record)  # fmt: skip

@@ -115,5 +115,7 @@ def export(
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())
             raise SystemExit(0) from None
+        except OSError as e:  # what the -o check cannot foresee (a full disk, a read-only file system)
+            raise BadInput(f"{e.filename or output}: {e.strerror or e}") from e
     if not stream:
         emit(summary)

@@ -85,5 +85,7 @@ def train(datasets: tuple[str, ...], output: str, val: str | None, resume: bool,
         raise BadInput(str(e)) from e
     except ValueError as e:
         raise BadInput(str(e)) from e
+    except OSError as e:  # what the -o check cannot foresee (a full disk, a read-only file system)
+        raise BadInput(f"{e.filename or output}: {e.strerror or e}") from e
     if int(os.environ.get("RANK", "0")) == 0:  # under torchrun, rank 0 alone reports
         emit(summary)

@@ -14,6 +14,7 @@ import pytest
 from click.testing import CliRunner
 
 from php_cli.cli.main import cli
+from tests.cli.places import unwritable_folder
 from tests.evaluate.suite_helpers import write_tiny_suite
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -202,3 +203,18 @@ def test_min_score_reaches_the_php_agents_predictor(tmp_path):
     assert net.config.min_score == 0.5
     assert AgentSpec(kind="php", checkpoint=str(ckpt)).make().predictor.min_score == 0.5
     assert AgentSpec(kind="php", checkpoint=str(ckpt), min_score=0.2).make().predictor.min_score == 0.2
+
+
+def test_an_output_under_a_file_is_one_error_line(suite, tmp_path):
+    (tmp_path / "afile").write_text("")
+    one_line_error(autopilot(suite, tmp_path / "afile" / "run"), "afile is a file, not a folder")
+    assert (tmp_path / "afile").read_text() == ""
+
+
+def test_an_output_in_an_unwritable_folder_is_one_error_line(suite, tmp_path, monkeypatch):
+    ro = unwritable_folder(tmp_path / "ro", monkeypatch)
+    try:
+        one_line_error(autopilot(suite, ro / "run"), "cannot write in", "permission denied")
+        assert list(ro.iterdir()) == []
+    finally:
+        ro.chmod(0o755)

@@ -15,6 +15,7 @@ from php_cli.export import read_double_edges
 from php_cli.label.config import LabelConfig
 from php_cli.model.checkpoint import save_checkpoint
 from php_cli.sensors.camera import CameraRig
+from tests.cli.places import unwritable_folder
 from tests.export.helpers import build_datasets
 
 ROOT = Path(__file__).parents[2]
@@ -136,3 +137,24 @@ def test_bad_input_is_one_error_line_and_writes_nothing(raw, labelled, checkpoin
     (out / "x").write_text("")
     one_error(run(labelled, "--ground-truth", "-o", out), f"{out}: is not empty; add --overwrite to replace it")
     assert [p.name for p in out.iterdir()] == ["x"]
+
+
+def test_an_output_under_a_file_is_one_error_line(labelled, tmp_path):
+    (tmp_path / "afile").write_text("")
+    out = tmp_path / "afile" / "x"
+    one_error(
+        run(labelled, "--ground-truth", "-o", out), f"-o/--output {out}: {tmp_path / 'afile'} is a file, not a folder"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_an_output_in_an_unwritable_folder_is_one_error_line(labelled, tmp_path, monkeypatch):
+    ro = unwritable_folder(tmp_path / "ro", monkeypatch)
+    try:
+        one_error(
+            run(labelled, "--ground-truth", "-o", ro / "x"),
+            f"-o/--output {ro / 'x'}: cannot write in {ro} (permission denied)",
+        )
+        assert list(ro.iterdir()) == []
+    finally:
+        ro.chmod(0o755)

@@ -9,6 +9,7 @@ import pytest
 from click.testing import CliRunner
 
 from php_cli.cli.main import cli
+from tests.cli.places import unwritable_folder
 from tests.label.raw_fixture import write_raw
 
 TINY = ["--preset", "tiny", "--steps", "1", "--batch-size", "2", "--device", "cpu"]
@@ -248,3 +249,18 @@ def test_train_config_validate_refuses_non_finite_numbers_by_key():
     with pytest.raises(ConfigError) as e:
         TrainConfig(model=model).validate()
     assert e.value.key == "model.loss.plan"
+
+
+def test_an_output_under_a_file_is_one_error_line(data, tmp_path):
+    (tmp_path / "afile").write_text("")
+    one_line_error(run(data / "lab10", "-o", tmp_path / "afile" / "run", *TINY), "afile is a file, not a folder")
+    assert (tmp_path / "afile").read_text() == ""
+
+
+def test_an_output_in_an_unwritable_folder_is_one_error_line(data, tmp_path, monkeypatch):
+    ro = unwritable_folder(tmp_path / "ro", monkeypatch)
+    try:
+        one_line_error(run(data / "lab10", "-o", ro / "run", *TINY), "cannot write in", "permission denied")
+        assert list(ro.iterdir()) == []
+    finally:
+        ro.chmod(0o755)
