@@ -61,6 +61,10 @@ def _prepare_output(out: Path, identity: dict[str, Any], resume: bool, overwrite
         if _comparable(have) != _comparable(identity):
             raise BadInput(f"{out}: holds a run of another suite, agent, checkpoint or config; --resume continues "
                            "only the same run (use another folder or --overwrite)")  # fmt: skip
+        try:  # every record kept must read, before any route is driven
+            cl.load_records(out)
+        except ValueError as e:
+            raise BadInput(f"{e}; delete it to drive that route again, or start over with --overwrite") from None
         return False
     if overwrite:
         return True

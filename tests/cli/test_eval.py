@@ -218,3 +218,16 @@ def test_an_output_in_an_unwritable_folder_is_one_error_line(suite, tmp_path, mo
         assert list(ro.iterdir()) == []
     finally:
         ro.chmod(0o755)
+
+
+def test_resume_over_a_corrupt_route_record_is_one_line_naming_it(whole, suite, tmp_path):
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(whole, out)
+    record = out / "routes" / "000.json"
+    for damage in ("{not json", '{"format": "something else"}'):
+        record.write_text(damage)
+        before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+        one_line_error(autopilot(suite, out, "--resume"), f"{record}: not", "delete it", "--overwrite")
+        assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
