@@ -19,10 +19,10 @@ from typing import Any
 import cv2
 import numpy as np
 
+from php_cli.draw import Canvas, fixed
 from php_cli.evaluate.suites import RouteEntry
 from php_cli.label.config import LabelConfig
 from php_cli.label.double_edge import DoubleEdgeLabel, label_scene
-from php_cli.label.view import BevCanvas
 from php_cli.sensors.camera import CameraRig
 from php_cli.sensors.render import render_views
 from php_cli.sensors.weather import get_weather
@@ -44,7 +44,7 @@ class RouteRecorder:
         self.weather = get_weather(entry.weather)
         self.rig = CameraRig(tuple(c for c in CameraRig.default() if c.name == "front"))
         self.cfg = label_config or LabelConfig()
-        self.canvas = BevCanvas(tuple(float(v) for v in self.cfg.bev_range), PANEL)
+        self.canvas = Canvas.fit(self.cfg.bev_range, PANEL, up="x")
         self.rng = np.random.default_rng(entry.seed)
         self.writer: cv2.VideoWriter | None = None
         self.frames = 0
@@ -100,13 +100,12 @@ class RouteRecorder:
         return np.concatenate([body, foot], axis=0)
 
     def bev(self, truth: DoubleEdgeLabel, prediction: DoubleEdgeLabel | None, path: np.ndarray | None) -> np.ndarray:
-        h, w = self.canvas.shape
-        img = np.full((h, w, 3), 250, np.uint8)
+        img = self.canvas.image(250)
         self._edges(img, truth, (170, 170, 170), (60, 170, 60), 1)
         if prediction is not None:
             self._edges(img, prediction, (40, 40, 220), (0, 140, 255), 2)
         if path is not None:
-            px = np.round(self.canvas.to_px(path) * (1 << SHIFT)).astype(np.int32)
+            px = self.canvas.fixed(path, SHIFT)
             cv2.polylines(img, [px], False, (220, 90, 30), 2, cv2.LINE_AA, SHIFT)
         ego = self.canvas.to_px(np.array([[2.25, 0.95], [-2.25, -0.95]]))
         cv2.rectangle(img, tuple(int(v) for v in ego[0]), tuple(int(v) for v in ego[1]), (30, 30, 30), -1)
@@ -123,8 +122,7 @@ class RouteRecorder:
         pts = self.canvas.to_px(np.asarray(label.points, float)[valid])
         nh = pts.shape[1] // 2
         lines = [p for p in pts[:, :nh]] + [p for p in pts[:, nh:]]
-        cv2.polylines(img, [np.round(p * (1 << SHIFT)).astype(np.int32) for p in lines], False, line, width,
-                      cv2.LINE_AA, SHIFT)  # fmt: skip
+        cv2.polylines(img, [fixed(p, SHIFT) for p in lines], False, line, width, cv2.LINE_AA, SHIFT)
         on = np.asarray(label.plan, bool)[valid]
         for u, v in pts[on].reshape(-1, 2):
             cv2.circle(img, (int(u), int(v)), 2 + width // 2, planned, -1, cv2.LINE_AA)

@@ -1,7 +1,8 @@
 """The summary picture of an evaluation: each town's map, every route in the colour of its DS, every infraction marked.
 
-One panel per town (:func:`php_cli.world.towns.plot.render` draws the map), routes from
-red (DS 0) through yellow (50) to green (100), the worst drawn last so they stay
+One panel per town (:func:`php_cli.world.towns.plot.render` draws the map; its canvas,
+:func:`~php_cli.world.towns.plot.town_canvas`, places the routes and marks on it), routes
+from red (DS 0) through yellow (50) to green (100), the worst drawn last so they stay
 visible; collisions are crosses, red lights triangles, off-lane and wrong-way stretches
 thick dashes from where they began to where they ended, early ends (deviation, blocked,
 timeout) squares. A legend strip runs along the bottom. Everything comes from the route
@@ -19,9 +20,10 @@ from typing import Any
 import cv2
 import numpy as np
 
+from php_cli.draw import write_png
 from php_cli.world.routes import RoutePlanner
 from php_cli.world.towns import get_town
-from php_cli.world.towns.plot import render
+from php_cli.world.towns.plot import render, town_canvas
 
 BGR = tuple[int, int, int]
 MARKS: dict[str, tuple[str, BGR]] = {  # infraction kind -> (shape, colour)
@@ -37,6 +39,7 @@ MARKS: dict[str, tuple[str, BGR]] = {  # infraction kind -> (shape, colour)
     "timeout": ("square", (0, 0, 0)),
 }
 FONT = cv2.FONT_HERSHEY_SIMPLEX
+SHIFT = 2  # cv2 sub-pixel bits of the route lines
 
 
 def ds_colour(ds: float) -> BGR:
@@ -70,23 +73,17 @@ def _mark(img: np.ndarray, p: np.ndarray, shape: str, colour: BGR, r: int, end: 
 def town_panel(town_name: str, records: Sequence[Mapping[str, Any]], max_px: int = 900) -> np.ndarray:
     """One town's map with its routes and infractions (BGR)."""
     town = get_town(town_name)
-    pts = np.concatenate([r.centre for r in town.lanes])
-    lo, hi = pts.min(axis=0) - 20.0, pts.max(axis=0) + 20.0
-    img = render(town, bounds=(lo[0], lo[1], hi[0], hi[1]), max_px=max_px)
+    canvas = town_canvas(town, max_px=max_px)
+    img = render(town, canvas)
     img = cv2.addWeighted(img, 0.6, np.zeros_like(img), 0.4, 0)  # dim the map so routes stand out
-    scale = max_px / float(max(hi - lo))
-
-    def px(p: np.ndarray) -> np.ndarray:
-        p = np.asarray(p, float)
-        return np.stack([(p[..., 0] - lo[0]) * scale, (hi[1] - p[..., 1]) * scale], axis=-1)
-
+    px = canvas.to_px
     planner = RoutePlanner(town)
     width = max(2, int(round(max_px / 300)))
     for rec in sorted(records, key=lambda r: -r["scores"]["DS"]):
         route = rec["route"]
         poly = planner.build(list(route["lanes"]), route["start_s"], route["end_s"]).polyline
-        line = np.round(px(poly) * 4).astype(np.int32)
-        cv2.polylines(img, [line], False, ds_colour(rec["scores"]["DS"]), width, cv2.LINE_AA, 2)
+        line = canvas.fixed(poly, SHIFT)
+        cv2.polylines(img, [line], False, ds_colour(rec["scores"]["DS"]), width, cv2.LINE_AA, SHIFT)
     r = max(4, int(round(max_px / 120)))
     for rec in records:
         for ev in rec["infractions"]:
@@ -141,9 +138,4 @@ def summary_image(records: Sequence[Mapping[str, Any]], max_px: int | None = Non
 
 def save_summary_png(records: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
     """Write :func:`summary_image` of ``records`` to ``path`` (through a temporary name)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    if not cv2.imwrite(str(tmp), summary_image(records)):
-        raise OSError(f"could not write {path}")
-    tmp.replace(path)
-    return path
+    return write_png(path, summary_image(records), bgr=True)

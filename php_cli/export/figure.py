@@ -17,8 +17,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from php_cli.draw import GAP, tile
+from php_cli.draw import write_png as _write_png
 from php_cli.drive.interpreter import Trajectory
-from php_cli.export.frame_view import GAP
 from php_cli.label.config import LabelConfig
 from php_cli.label.double_edge import DoubleEdgeLabel
 from php_cli.label.view import INK, agent_boxes, render_label
@@ -93,18 +94,10 @@ def frame_figure(
     halves = [_half(title, label, cfg, trajectory, images, rig, scene, panel)]
     if truth is not None:
         halves.append(_half("ground truth", truth, truth_cfg or cfg, truth_trajectory, images, rig, scene, panel))
-    height = max(h.shape[0] for h in halves)
-    parts = []
-    for h in halves:
-        cell = np.full((height, h.shape[1], 3), 255, np.uint8)
-        cell[: h.shape[0]] = h
-        parts += [cell, np.full((height, 4 * GAP, 3), 255, np.uint8)]
-    return np.concatenate(parts[:-1], axis=1)
+    return tile([halves], gap=4 * GAP)
 
 
 def write_png(path: str | os.PathLike, image: np.ndarray) -> Path:
-    """Write an RGB image as PNG (zlib level 3: a tenth of level 9's time for a file a quarter larger)."""
-    path = Path(path)
-    if not cv2.imwrite(str(path), cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 3]):
-        raise OSError(f"{path}: cannot write PNG")
-    return path
+    """Write a frame's picture (RGB) as PNG with :func:`php_cli.draw.write_png`, zlib level 3: a picture
+    per frame, so a tenth of level 9's time for a file a quarter larger."""
+    return _write_png(path, image, compression=3)

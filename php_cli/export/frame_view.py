@@ -3,7 +3,8 @@
 ``VIEWS`` maps a dataset kind to the ``"module:function"`` that draws it, imported only
 when used, so another kind plugs in with one line (the labelled dataset's BEV label
 panels, say). A view function takes ``(dataset, episode_index, frame_index, options)``
-and returns rows of RGB panels; ``render_frame`` looks it up and tiles the rows.
+and returns rows of RGB panels; ``render_frame`` looks it up and tiles the rows
+(:func:`php_cli.draw.tile`).
 ``raw_rows`` is the raw frame's part (camera strip, then the top-down scene) and can be
 reused by other kinds whose frames carry the raw columns.
 """
@@ -20,17 +21,14 @@ import numpy as np
 
 from php_cli.dataset.reader import Dataset
 from php_cli.dataset.scene_codec import scene_from_row
+from php_cli.draw.layout import Rows, tile
 from php_cli.export.topdown import TopdownView, draw_topdown, put_text
 from php_cli.sensors.render import compose_views
-
-GAP = 4  # white pixels between panels and rows
 
 # dataset kind -> "module:function" drawing its frames; see the module docstring
 VIEWS: dict[str, str] = {
     "raw": "php_cli.export.frame_view:raw_view",
 }
-
-Rows = list[list[np.ndarray]]
 
 
 @dataclass(frozen=True)
@@ -50,26 +48,6 @@ def render_frame(ds: Dataset, episode_index: int, frame_index: int, options: Vie
     """The picture of one frame, uint8 RGB; KeyError/IndexError for a missing episode or frame."""
     rows = view_function(ds.kind)(ds, episode_index, frame_index, options or ViewOptions())
     return tile(rows)
-
-
-def tile(rows: Rows) -> np.ndarray:
-    """Panels side by side in each row, rows one above the other, ``GAP`` white between; left-aligned."""
-    strips = []
-    for panels in rows:
-        h = max(p.shape[0] for p in panels)
-        padded = []
-        for p in panels:
-            cell = np.full((h, p.shape[1], 3), 255, np.uint8)
-            cell[: p.shape[0]] = p
-            padded += [cell, np.full((h, GAP, 3), 255, np.uint8)]
-        strips.append(np.concatenate(padded[:-1], axis=1))
-    width = max(s.shape[1] for s in strips)
-    out = []
-    for s in strips:
-        row = np.full((s.shape[0], width, 3), 255, np.uint8)
-        row[:, : s.shape[1]] = s
-        out += [row, np.full((GAP, width, 3), 255, np.uint8)]
-    return np.concatenate(out[:-1], axis=0)
 
 
 def decode_image(data: bytes) -> np.ndarray:

@@ -1,6 +1,7 @@
 """Top-down (bird's-eye) pictures of a scene state, ego-centred with the ego driving up.
 
-``TopdownView`` maps world points to pixels; ``draw_topdown`` paints a scene through
+``TopdownView`` maps world points to pixels (through the ego frame onto a
+:class:`~php_cli.draw.Canvas`); ``draw_topdown`` paints a scene through
 one: lanes (surface, edges, faint centre lines; junction lanes tinted), crosswalks,
 traffic lights coloured by their lamp, agents and the ego as boxes, the plan path and
 the target point. Other pictures (the labeller's BEV panels) can share the view and
@@ -10,10 +11,12 @@ draw on top of, or beside, the same frame. Images are RGB uint8; lengths in metr
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
 
+from php_cli.draw import Canvas, fixed
 from php_cli.world import geometry as geo
 from php_cli.world.scene import AGENT_OBSTACLE, AGENT_PEDESTRIAN, SceneState
 
@@ -46,20 +49,24 @@ class TopdownView:
     metres: float = 80.0
     ahead: float = 20.0  # the picture centre lies this far ahead of the ego [m]
 
+    @cached_property
+    def canvas(self) -> Canvas:
+        """The window in the ego frame: centred ``ahead`` m in front of the ego, on the middle pixel."""
+        return Canvas.around((self.ahead, 0.0), self.size_px, self.metres, up="x")
+
     @property
     def scale(self) -> float:
         """Pixels per metre."""
-        return self.size_px / self.metres
+        return self.canvas.scale
 
     def to_px(self, points: np.ndarray) -> np.ndarray:
         """World points (..., 2) [m] to pixel coordinates (..., 2) (u right, v down)."""
         local = geo.to_frame(np.asarray(points, np.float64), np.asarray(self.ego_pose, np.float64))
-        c = (self.size_px - 1) / 2.0
-        return np.stack([c - local[..., 1] * self.scale, c - (local[..., 0] - self.ahead) * self.scale], axis=-1)
+        return self.canvas.to_px(local)
 
     def fixed(self, points: np.ndarray) -> np.ndarray:
-        """Pixel coordinates as cv2's fixed-point int32 (draw with ``shift=SHIFT``)."""
-        return np.round(self.to_px(points) * (1 << SHIFT)).astype(np.int32)
+        """World points (..., 2) [m] as cv2's fixed-point pixel coordinates, int32 (draw with ``shift=SHIFT``)."""
+        return fixed(self.to_px(points), SHIFT)
 
 
 def _lines(img: np.ndarray, view: TopdownView, lines: list[np.ndarray], colour, thickness: int = 1) -> None:
@@ -131,7 +138,7 @@ def draw_topdown(
 ) -> np.ndarray:
     """The scene from above: ``(size_px, size_px, 3)`` uint8 RGB, ``metres`` across, the ego driving up."""
     view = view or TopdownView(np.asarray(scene.ego_pose, float), size_px, metres, ahead=metres / 4)
-    img = np.full((view.size_px, view.size_px, 3), COLOURS["background"], np.uint8)
+    img = view.canvas.image(COLOURS["background"])
     draw_lanes(img, view, scene)
     _polygons(img, view, list(np.asarray(scene.crosswalks.corners, float)), COLOURS["crosswalk"])
     draw_lights(img, view, scene)

@@ -17,13 +17,12 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
-from pathlib import Path
+from dataclasses import replace
 
 import cv2
 import numpy as np
 
-from php_cli.export.frame_view import GAP, tile
+from php_cli.draw import GAP, Canvas, fixed, tile
 from php_cli.label.config import LabelConfig
 from php_cli.label.double_edge import DoubleEdgeLabel
 from php_cli.label.reader import LabelledDataset
@@ -43,48 +42,24 @@ _SHIFT = 4  # fixed-point bits for sub-pixel drawing
 _INSET = 0.15  # point-level dots are drawn this fraction of their cross-section into their lane
 
 
-@dataclass(frozen=True)
-class BevCanvas:
-    """Pixels of a BEV plot: the range scaled to ``size`` px on its longer side, x up, y left."""
-
-    bev_range: tuple[float, float, float, float]
-    size: int = 320  # [px], the range's longer side
-
-    @property
-    def scale(self) -> float:
-        """[px/m]"""
-        x0, y0, x1, y1 = self.bev_range
-        return self.size / max(x1 - x0, y1 - y0)
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        """(height, width) of the plot [px]."""
-        x0, y0, x1, y1 = self.bev_range
-        return round((x1 - x0) * self.scale), round((y1 - y0) * self.scale)
-
-    def to_px(self, points: np.ndarray) -> np.ndarray:
-        """Ego-frame points (..., 2) [m] to plot pixels (..., 2) (u right, v down)."""
-        _, _, x1, y1 = self.bev_range
-        p = np.asarray(points, float)
-        return np.stack([(y1 - p[..., 1]) * self.scale, (x1 - p[..., 0]) * self.scale], axis=-1)
+def bev_canvas(bev_range: tuple[float, float, float, float], size: int = 320) -> Canvas:
+    """The pixels of a BEV plot: ``bev_range`` [m] (ego frame) scaled to ``size`` px on its longer side,
+    x forward up, y left pointing left."""
+    return Canvas.fit(bev_range, size, up="x")
 
 
 _MARGIN = {"left": 34, "top": 24, "bottom": 22, "right": 10}  # around the plot: axis labels and title [px]
 
 
-def _fixed(px: np.ndarray) -> np.ndarray:
-    return np.round(np.asarray(px) * (1 << _SHIFT)).astype(np.int32)
-
-
 def _polylines(image: np.ndarray, lines: Sequence[np.ndarray], colour: RGB, thickness: int) -> None:
     if len(lines):
-        cv2.polylines(image, [_fixed(p) for p in lines], False, colour, thickness, cv2.LINE_AA, _SHIFT)
+        cv2.polylines(image, [fixed(p, _SHIFT) for p in lines], False, colour, thickness, cv2.LINE_AA, _SHIFT)
 
 
 def _dots(image: np.ndarray, px: np.ndarray, colour: RGB, radius: float | np.ndarray) -> None:
     """Filled dots at ``px`` (N, 2); ``radius`` [px] one for all or one per dot."""
     radii = np.broadcast_to(np.round(np.asarray(radius, float) * (1 << _SHIFT)).astype(int), (len(px),))
-    for (u, v), r in zip(_fixed(px.reshape(-1, 2)), radii, strict=True):
+    for (u, v), r in zip(fixed(px.reshape(-1, 2), _SHIFT), radii, strict=True):
         cv2.circle(image, (int(u), int(v)), int(r), colour, -1, cv2.LINE_AA, _SHIFT)
 
 
@@ -105,8 +80,8 @@ def _dashed_polygon(image: np.ndarray, px: np.ndarray, colour: RGB, dash: float 
         _polylines(image, [seg], colour, 1)
 
 
-def _grid(plot: np.ndarray, canvas: BevCanvas, step: float) -> None:
-    x0, y0, x1, y1 = canvas.bev_range
+def _grid(plot: np.ndarray, canvas: Canvas, step: float) -> None:
+    x0, y0, x1, y1 = canvas.bounds
     h, w = plot.shape[:2]
     for x in np.arange(math.ceil(x0 / step) * step, x1 + 1e-9, step):
         v = int(round(canvas.to_px(np.array([x, 0.0]))[1]))
@@ -116,9 +91,9 @@ def _grid(plot: np.ndarray, canvas: BevCanvas, step: float) -> None:
         cv2.line(plot, (u, 0), (u, h - 1), (235, 235, 235), 1)
 
 
-def _frame(plot: np.ndarray, canvas: BevCanvas, step: float, title: str) -> np.ndarray:
+def _frame(plot: np.ndarray, canvas: Canvas, step: float, title: str) -> np.ndarray:
     """The plot inside its margins: border, tick labels (x forward up the left side, y left along the bottom), title."""
-    x0, y0, x1, y1 = canvas.bev_range
+    x0, y0, x1, y1 = canvas.bounds
     h, w = plot.shape[:2]
     left, top = _MARGIN["left"], _MARGIN["top"]
     image = np.full((top + h + _MARGIN["bottom"], left + w + _MARGIN["right"], 3), 255, np.uint8)
@@ -141,18 +116,18 @@ def _frame(plot: np.ndarray, canvas: BevCanvas, step: float, title: str) -> np.n
     return image
 
 
-def _ego(image: np.ndarray, canvas: BevCanvas, size: tuple[float, float]) -> None:
+def _ego(image: np.ndarray, canvas: Canvas, size: tuple[float, float]) -> None:
     length, width = size
     box = geo.box_corners(np.zeros((1, 2)), np.zeros(1), np.array([length]), np.array([width]))[0]
     px = canvas.to_px(box)
-    cv2.fillPoly(image, [_fixed(px)], INK, cv2.LINE_AA, _SHIFT)
+    cv2.fillPoly(image, [fixed(px, _SHIFT)], INK, cv2.LINE_AA, _SHIFT)
     nose = canvas.to_px(np.array([[length / 2, 0.0], [length / 2 - 1.4, 0.6], [length / 2 - 1.4, -0.6]]))
-    cv2.fillPoly(image, [_fixed(nose)], (255, 255, 255), cv2.LINE_AA, _SHIFT)
+    cv2.fillPoly(image, [fixed(nose, _SHIFT)], (255, 255, 255), cv2.LINE_AA, _SHIFT)
 
 
-def _target(image: np.ndarray, canvas: BevCanvas, target: np.ndarray) -> None:
+def _target(image: np.ndarray, canvas: Canvas, target: np.ndarray) -> None:
     """The target point as a cross, pulled onto the range's border when it lies outside."""
-    x0, y0, x1, y1 = canvas.bev_range
+    x0, y0, x1, y1 = canvas.bounds
     t = np.asarray(target, float)
     inside = x0 <= t[0] <= x1 and y0 <= t[1] <= y1
     if not inside:
@@ -192,10 +167,10 @@ def bev_panel(
     """
     if attribute not in ATTRIBUTES:
         raise ValueError(f"attribute must be one of {ATTRIBUTES}, not {attribute!r}")
-    canvas = BevCanvas(tuple(float(v) for v in cfg.bev_range), size)
-    x0, y0, x1, y1 = canvas.bev_range
+    canvas = bev_canvas(cfg.bev_range, size)
+    x0, y0, x1, y1 = canvas.bounds
     step = 10.0 if max(x1 - x0, y1 - y0) <= 120 else 20.0
-    plot = np.full((*canvas.shape, 3), 255, np.uint8)
+    plot = canvas.image()
     _grid(plot, canvas, step)
     nh = label.points.shape[1] // 2
     valid = np.flatnonzero(label.valid)
@@ -270,7 +245,7 @@ def draw_planned_lane(
             continue
         uv, _ = project(poly, np.zeros(3), cam)  # ego frame = world frame at the zero pose
         if np.all(np.isfinite(uv)):
-            cv2.fillPoly(mask, [_fixed(np.clip(uv, -4 * w, 5 * w))], 255, cv2.LINE_AA, _SHIFT)
+            cv2.fillPoly(mask, [fixed(np.clip(uv, -4 * w, 5 * w), _SHIFT)], 255, cv2.LINE_AA, _SHIFT)
     a = (mask.astype(np.float32) * (alpha / 255.0))[..., None]
     return (image * (1 - a) + np.array(COLOURS["plan"], np.float32) * a).round().astype(np.uint8)
 
@@ -376,11 +351,3 @@ def render_labelled_frame(
     """
     with LabelledDataset(root, raw) as ds:
         return render_frame(ds, ds.index(episode_index, frame_index), panel=panel)
-
-
-def save_png(path: str | os.PathLike, image: np.ndarray) -> Path:
-    """Write an RGB image as PNG (most compressed)."""
-    path = Path(path)
-    if not cv2.imwrite(str(path), cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 9]):
-        raise OSError(f"{path}: cannot write PNG")
-    return path

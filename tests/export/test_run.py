@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from php_cli.dataset.format import DatasetError
+from php_cli.draw import GAP
 from php_cli.export import json_export, read_double_edges
-from php_cli.export.frame_view import GAP
 from php_cli.export.run import ExportConfig, ExportError, export_dataset
 from php_cli.label.config import LabelConfig
 from php_cli.model.checkpoint import CheckpointError

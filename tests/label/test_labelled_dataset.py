@@ -14,7 +14,7 @@ from php_cli.dataset.config_io import ConfigError
 from php_cli.dataset.format import DatasetError, file_sha256, sidecar_path
 from php_cli.dataset.reader import Dataset
 from php_cli.dataset.scene_codec import scene_from_row
-from php_cli.export.frame_view import GAP
+from php_cli.draw import GAP
 from php_cli.label import dataset as label_ds
 from php_cli.label.config import LabelConfig
 from php_cli.label.dataset import label_dataset, raw_fingerprint, staging_path

@@ -3,7 +3,9 @@
 Road lanes are grey with white edges, junction lanes brown with orange edges, ramp
 (merge) connectors with yellow edges, roundabout lanes with magenta edges; in
 close-ups a small arrow every 40 m points the driving direction; signal heads are
-dots coloured by phase group; crosswalks are white stripes.
+dots coloured by phase group; crosswalks are white stripes. :func:`town_canvas` is the
+picture's :class:`~php_cli.draw.Canvas` (world frame, y up), so that other pictures (the
+evaluation summary) can draw on a map at the same pixels.
 """
 
 from __future__ import annotations
@@ -13,19 +15,20 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from php_cli.draw import Canvas, write_png
 from php_cli.world.town import Town
 
 SHIFT = 2  # OpenCV fixed-point bits for sub-pixel drawing
 GROUP_COLOURS = [(60, 60, 230), (60, 200, 60), (230, 140, 40), (40, 200, 230), (200, 60, 200), (200, 200, 200)]
 
 
-def render(
+def town_canvas(
     town: Town,
     bounds: tuple[float, float, float, float] | None = None,
     max_px: int = 1600,
     margin: float = 20.0,
-) -> np.ndarray:
-    """Draw ``town`` into a BGR image.
+) -> Canvas:
+    """The pixels of a picture of ``town``: world frame, x right, y up.
 
     :param bounds: world window (xmin, ymin, xmax, ymax) [m]; the whole town if None
     :param max_px: size of the longer image side [px]
@@ -34,15 +37,18 @@ def render(
     if bounds is None:
         pts = np.concatenate([r.centre for r in town.lanes])
         lo, hi = pts.min(axis=0) - margin, pts.max(axis=0) + margin
-    else:
-        lo, hi = np.array(bounds[:2], float), np.array(bounds[2:], float)
-    scale = max_px / float(max(hi - lo))
-    size = np.ceil((hi - lo) * scale).astype(int)
-    img = np.full((size[1], size[0], 3), (38, 64, 40), np.uint8)
+        bounds = (lo[0], lo[1], hi[0], hi[1])
+    return Canvas.fit(bounds, max_px, up="y")
+
+
+def render(town: Town, canvas: Canvas | None = None) -> np.ndarray:
+    """Draw ``town`` onto ``canvas`` (:func:`town_canvas`, the whole town, when None): (H, W, 3) uint8 BGR."""
+    canvas = canvas or town_canvas(town)
+    scale = canvas.scale
+    img = canvas.image((38, 64, 40))
 
     def px(p: np.ndarray) -> np.ndarray:
-        q = np.stack([(p[..., 0] - lo[0]) * scale, (hi[1] - p[..., 1]) * scale], axis=-1)
-        return np.round(q * (1 << SHIFT)).astype(np.int32)
+        return canvas.fixed(p, SHIFT)
 
     thin = max(1, int(round(scale * 0.15)))
     recs = sorted(town.lanes, key=lambda r: r.junction_id is not None)
@@ -84,10 +90,7 @@ def render(
 
 
 def save_png(town: Town, path: str | Path, **kwargs) -> Path:
-    """Write :func:`render` of ``town`` to ``path`` as PNG (keyword arguments go to render)."""
+    """Write :func:`render` of ``town`` to ``path`` as PNG (keyword arguments go to :func:`town_canvas`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    ok = cv2.imwrite(str(path), render(town, **kwargs), [cv2.IMWRITE_PNG_COMPRESSION, 9])
-    if not ok:
-        raise OSError(f"could not write {path}")
-    return path
+    return write_png(path, render(town, town_canvas(town, **kwargs)), bgr=True)
