@@ -11,9 +11,10 @@ Each agent is given exactly what it may see:
   bound);
 - ``autopilot``: the expert; :meth:`Agent.act` returns None and the episode drives itself.
 
-Interface (``contracts.md``): ``make_agent(kind, ...)``, ``agent.reset(episode)`` before a
-route, ``agent.act(episode) -> {'steering' [rad], 'acceleration' [m/s^2]} | None`` before
-each ``episode.step``, ``agent.timings`` (seconds per call of each stage: ``render``,
+Interface (what :mod:`php_cli.evaluate.closed_loop` calls; ``docs/drive.md``, Agents):
+``make_agent(kind, ...)``, ``agent.reset(episode)`` before a route,
+``agent.act(episode) -> {'steering' [rad], 'acceleration' [m/s^2]} | None`` before each
+``episode.step``, ``agent.timings`` (seconds per call of each stage: ``render``,
 ``model``, ``label`` (the privileged agent's perception), ``interpreter``, ``mpc``; cleared by
 ``reset``) and ``agent.last`` (the last plan's prediction or label, trajectory and images).
 
@@ -170,10 +171,10 @@ def scene_for_ego(episode: Episode) -> SceneState:
     plan. The lanes a little before the expert's are added; plan still needs the route's
     path ahead of the ego to cross a section, so lanes behind the ego stay unplanned.
 
-    The scene lists the route lanes ahead up to 120 m counted as whole lane lengths, a lane
-    change's target after the whole lane it leaves; on a motorway lane of 587 m the route's
-    change to its neighbour (routes42-028, 14 m ahead) was left out, the plan ended at the
-    change and the car braked from 23 m/s for a path of one point. The next
+    The scene lists the route lanes ahead up to 120 m counted in whole lane lengths, and a
+    lane change's target only after the whole lane it leaves: on a lane longer than that (a
+    motorway's runs for hundreds of metres) a change a few metres ahead would be missing, the
+    plan would end at the change and the car would brake for a path of one point. So the next
     ``ROUTE_LANES_AHEAD`` route lanes after the expert's are added too, after those the scene
     gives (its first route lane in view sets the speed).
     """

@@ -492,8 +492,8 @@ def lane_change_blocked(
     pts, tan, lane = sec.mid[order], sec.tangent[order], sec.lane[order]
     # The ego starts the chain: a first section across from it (along the bisector of the ego's
     # heading and the section's direction, so a turn's first section is not) is a change from
-    # the ego's lane, to be waited for where the ego is (routes42-028: the plan had left the
-    # ego's lane for the next one and the car steered into the car beside it there).
+    # the ego's lane, to be waited for where the ego is: a plan that already begins in the next
+    # lane would otherwise steer the car into a car beside it there.
     bis = np.array([1.0, 0.0]) + tan[0]
     bis /= max(float(np.linalg.norm(bis)), 1e-9)
     if abs(float(bis[0] * pts[0, 1] - bis[1] * pts[0, 0])) > cfg.change_offset:
@@ -525,11 +525,11 @@ def crossing_stop(label: DoubleEdgeLabel, path: np.ndarray, cfg: InterpreterConf
     crossing begins at the least arc length of those points. An occupied section of that lane
     up to the crossing's last point is a car on its way across, or in it: Eq. 10 sees it only
     once it covers a planned section, which for a car turning across the path, or along it
-    towards the ego, is too late to stop (long-002: a left turner from the opposite approach).
+    towards the ego (a left turner from the opposite approach), is too late to stop.
     A crossing that begins behind the front bumper is not the car's to wait for: it clears it.
     A lane that ends on the path merges into it and does not cross it: its cars become leaders
-    on planned sections, and waiting for a stream of them held the car inside a junction, where
-    cars crossing behind its front drove into it (routes42-029).
+    on planned sections, and waiting for a stream of them would hold the car inside a junction,
+    where cars crossing behind its front would drive into it.
     """
     nh = label.points.shape[1] // 2
     planned = ((label.plan[:, :nh] == 1) & (label.plan[:, nh:] == 1)).any(axis=1)

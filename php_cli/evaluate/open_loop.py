@@ -1,7 +1,7 @@
 """Open-loop metrics: how well the network's double-edges, attributes, speed and signal match the labels.
 
-Owns the figures of ``php eval --open-loop`` and of the training loop's validation (DESIGN.md
-section 6); the definitions are in ``docs/open_loop.md``. In short:
+Owns the figures of ``php eval --open-loop`` and of the training loop's validation; the
+definitions are in ``docs/open_loop.md``. In short:
 
 - **Chamfer AP** (MapTR's protocol, one class): a double-edge is one instance; each of its two
   edges is resampled evenly along its arc length (:func:`resample_edges`); the distance of a

@@ -3,7 +3,7 @@
 Driving (:mod:`~php_cli.evaluate.closed_loop`) writes one record per route with its
 outcome and every infraction; everything here reads those records and nothing else,
 so a resumed run or merged slices score exactly like one uninterrupted run. The rules
-(DESIGN.md section 6):
+(the leaderboard's; ``docs/evaluation.md``, Scoring):
 
 - **RC** [%]: the share of the dense route's length driven (progress is monotone
   along the route polyline); a completed route counts 100, as the leaderboard's

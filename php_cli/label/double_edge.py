@@ -27,7 +27,8 @@ Definitions:
   the ``N_d`` nearest are kept.
 - ``int`` = 1: the lane lies in a junction (connector or roundabout ring).
 - ``dir`` = 1: the lane's heading at the point of its piece nearest the ego is less than 90
-  degrees from the ego's heading (DESIGN.md section 3; exactly 90 degrees is 0).
+  degrees from the ego's heading (the paper's "along the ego's direction", Section III-B,
+  read as an angle; exactly 90 degrees is 0).
 - ``occ`` = 1: free (the paper's convention). 0: the cross-section intersects the box of a
   traffic participant (vehicle, pedestrian, obstacle; the ego is not one).
 - ``plan`` = 1: the lane is on the route (``scene.route_lanes``) and the cross-section

@@ -5,9 +5,10 @@ chunk at a time, resizes every camera image to the network's input size with the
 function inference uses (``php_cli.model.inputs``) and keeps (N, n_cam, 3, H, W) uint8,
 so the training loop does no JPEG work (20,000 frames x 4 x 128x128 is 3.9 GB).
 
-:func:`sample_weights` balances what the default mix under-represents (DESIGN.md
-section 8: the signal is "none" on 95 % of frames, junction lanes appear in 15 %): a
-frame's weight is the inverse frequency of its signal class, to the power ``balance``,
+:func:`sample_weights` balances what the training mix under-represents (the signal is
+"none" on most frames, red on 3.3 % of the default town list's and 8.1 % of the
+town-weighted set's, ``docs/model.md``; few frames hold a junction lane): a frame's
+weight is the inverse frequency of its signal class, to the power ``balance``,
 times ``1 + junction_boost`` when it holds a junction lane.
 """
 

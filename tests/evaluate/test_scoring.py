@@ -1,4 +1,4 @@
-"""Leaderboard scoring on constructed route records; expected values worked out by hand from DESIGN.md section 6."""
+"""Leaderboard scoring on constructed route records; expected values worked out by hand from docs/evaluation.md."""
 
 from __future__ import annotations
 

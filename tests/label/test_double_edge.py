@@ -218,8 +218,8 @@ def test_dir_is_a_heading_within_90_degrees_of_the_egos(sb, ego_heading):
 
 
 def test_dir_of_a_lane_at_exactly_90_degrees_is_0(sb):
-    # DESIGN.md: dir = 1 for a heading difference *under* 90 degrees. In an axis-aligned town an
-    # ego heading +x meets lanes along +y and -y whose heading has an x component of exactly 0.
+    # The labeller's rule (label/double_edge.py): dir = 1 for a heading difference *under* 90 degrees. In an
+    # axis-aligned town an ego heading +x meets lanes along +y and -y whose heading has an x component of exactly 0.
     lanes = [sb.lane(0, sb.straight((15.0, -10.0), (15.0, 10.0))), sb.lane(1, sb.straight((25.0, 10.0), (25.0, -10.0)))]
     lb = label_scene(sb.scene(lanes, ego=(0.0, 0.0, 0.0)), CFG)
     assert lb.num_valid == 2 and not lb.dir[lb.valid].any()

@@ -179,7 +179,7 @@ def test_route_progress_and_deviation(small_grid):
     [("pedestrian", 1, 0.50), ("vehicle", 1, 0.60), ("static", 1, 0.65), ("static", 2, 0.4225), ("vehicle", 3, 0.216)],
 )
 def test_each_collision_penalty(kind, count, expected):
-    """CARLA leaderboard 1.0 (DESIGN.md section 6): pedestrian 0.50, vehicle 0.60, static 0.65, per collision."""
+    """CARLA leaderboard 1.0 (docs/evaluation.md): pedestrian 0.50, vehicle 0.60, static 0.65, per collision."""
     inf = Infractions()
     inf.collisions[kind] = count
     assert inf.score() == pytest.approx(expected, abs=1e-12)
@@ -205,7 +205,7 @@ def test_penalties_multiply():
 
 
 def test_no_stop_sign_penalty():
-    """No town has stop signs (DESIGN.md section 1: priority junctions and lights), so the leaderboard's
+    """No town has stop signs (priority junctions and lights instead), so the leaderboard's
     0.80 stop-sign penalty has nothing to detect and is not defined (docs/deviations.md)."""
     assert set(PENALTY) == {"pedestrian", "vehicle", "static", "red_light"}
 
