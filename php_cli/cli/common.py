@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import sys
 import warnings
 from collections.abc import Iterator
@@ -162,3 +163,37 @@ class OpenUnit(click.ParamType):
 
 
 workers_option = click.option("--workers", type=AtLeast(1), default=1, show_default=True, help="Worker processes.")
+
+
+DEVICE_HELP = "cpu, cuda, cuda:N or auto (cuda when there is one)"
+
+
+def check_device(name: str, option: str = "--device") -> str:
+    """``name`` when it is cpu, cuda, cuda:N or auto and, for cuda, this torch sees that device; else BadInput."""
+    if not re.fullmatch(r"cpu|auto|cuda(:[0-9]+)?", str(name)):
+        raise BadInput(f"{option}: must be cpu, cuda, cuda:N or auto, not {name!r}")
+    if name.startswith("cuda"):
+        import torch
+
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        index = int(name.partition(":")[2] or 0)
+        if count == 0:
+            raise BadInput(f"{option} {name}: no CUDA device is available here; use --device cpu or auto")
+        if index >= count:
+            raise BadInput(f"{option} {name}: no such CUDA device (this machine has {count}: cuda:0..cuda:{count - 1})")
+    return name
+
+
+class Device(click.ParamType):
+    """A torch device by :func:`check_device`; a bad or absent one is a one-line error naming the option."""
+
+    name = "device"
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> str:
+        return check_device(str(value), _option_label(param))
+
+
+def device_option(what: str):
+    """``--device`` (default ``auto``, the same in every command), for ``what`` (``"the php agent's network"``)."""
+    return click.option("--device", type=Device(), default="auto", show_default=True,
+                        help=f"Where {what} runs: {DEVICE_HELP}.")  # fmt: skip

@@ -14,6 +14,7 @@ from php_cli.cli.common import (
     AtLeast,
     BadInput,
     OpenUnit,
+    device_option,
     echo_warnings,
     emit,
     names_from_stdin,
@@ -85,7 +86,7 @@ def _comparable(run: dict[str, Any]) -> dict[str, Any]:
     """What two slices of one evaluation share (the suite's source path may differ between machines)."""
     suite = {k: v for k, v in run["suite"].items() if k != "source"}
     ckpt = {k: v for k, v in (run.get("checkpoint") or {}).items() if k != "path"}
-    agent = {k: v for k, v in run["agent"].items() if k != "checkpoint"}
+    agent = {k: v for k, v in run["agent"].items() if k not in ("checkpoint", "device")}  # slices may run anywhere
     return {"suite": suite, "agent": agent, "checkpoint": ckpt, "config": run["config"]}
 
 
@@ -204,7 +205,7 @@ def run_open_loop_cli(
     "--agent-hz", type=float, default=None, help="Agent steps per simulated second (default: every 0.1 s physics step)."
 )
 @click.option("--no-dlf", is_flag=True, help="Interpreter without double-edge late fusion (Table IV row C).")
-@click.option("--device", type=str, default="cpu", show_default=True, help="Torch device of the php agent.")
+@device_option("the php agent's (and --open-loop's) network")
 @click.option("--merge", is_flag=True, help="Join the run folders RUN... (slices of one suite) into -o OUT.")
 @click.option(
     "--open-loop",

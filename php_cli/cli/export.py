@@ -8,7 +8,15 @@ from typing import Any
 
 import click
 
-from php_cli.cli.common import BadInput, echo_warnings, emit, names_from_stdin, output_option, overwrite_option
+from php_cli.cli.common import (
+    BadInput,
+    check_device,
+    echo_warnings,
+    emit,
+    names_from_stdin,
+    output_option,
+    overwrite_option,
+)
 from php_cli.cli.config import config_options, resolve_config
 from php_cli.dataset.format import DatasetError
 from php_cli.export.run import ExportConfig, export_dataset, load_predictor
@@ -78,6 +86,7 @@ def export(
       php train ... | php export labelled --checkpoint - -o - | jq .trajectory.stop
     """
     cfg = resolve_config(ExportConfig, params, click.get_current_context())
+    check_device(cfg.device)
     episode_list, frame_list = parse_indexes("--episodes", episodes), parse_indexes("--frames", frames)
     if ground_truth == (checkpoint is not None):
         raise BadInput("give --checkpoint CKPT to export predictions, or --ground-truth for the labels (not both)")

@@ -14,7 +14,7 @@ from typing import Any
 
 import click
 
-from php_cli.cli.common import BadInput, echo_warnings, emit, names_from_stdin, output_option
+from php_cli.cli.common import BadInput, check_device, echo_warnings, emit, names_from_stdin, output_option
 from php_cli.cli.config import config_options, resolve_config
 from php_cli.dataset.format import DatasetError
 
@@ -70,6 +70,7 @@ def train(datasets: tuple[str, ...], output: str, val: str | None, resume: bool,
 
     ctx = click.get_current_context()
     cfg: TrainConfig = resolve_config(TrainConfig, params, ctx, base=preset_under)
+    check_device(cfg.device)
     paths = list(datasets)
     if "-" in paths:
         paths = [p for p in paths if p != "-"] + names_from_stdin(

@@ -69,7 +69,7 @@ class ExportConfig:
     png: bool = False  # also draw every frame (the paper's Figure 5) as OUT/<frame>.png
     batch_size: int = 8  # frames per network call
     panel: int = 220  # pixels along the side of each BEV panel in the pictures
-    device: str = "cpu"  # where the network runs: cpu, cuda or auto (cuda when there is one)
+    device: str = "auto"  # where the network runs: cpu, cuda, cuda:N or auto (cuda when there is one)
     interpreter: InterpreterConfig = field(default_factory=InterpreterConfig)  # Path / Speed / Stop constants
 
     def check(self) -> None:
@@ -85,7 +85,7 @@ class ExportConfig:
             raise ConfigError("panel", f"must be at least 64 px, not {self.panel}")
 
 
-def load_predictor(path: str | os.PathLike, device: str = "cpu") -> PredictorLike:
+def load_predictor(path: str | os.PathLike, device: str = "auto") -> PredictorLike:
     """``Predictor.load``; raises ``CheckpointError`` (a DatasetError) for a missing or corrupt checkpoint."""
     from php_cli.model.inference import Predictor
 

@@ -25,6 +25,7 @@ import json
 import math
 import os
 import random
+import re
 import shutil
 import sys
 import time
@@ -62,7 +63,7 @@ class TrainConfig:
     min_lr_ratio: float = 0.05  # cosine decay ends at this fraction of lr
     grad_clip: float = 5.0  # max global gradient norm (0: off)
     seed: int = 0
-    device: str = "auto"  # cpu | cuda | auto
+    device: str = "auto"  # where the network trains: cpu, cuda, cuda:N or auto (cuda when there is one)
     workers: int = 0  # CPU threads for torch (0: all cores); frames are in memory, so no loader processes
     balance: float = 0.5  # sampling: inverse signal-class frequency to this power (0: uniform)
     junction_boost: float = 1.0  # sampling: frames with a junction lane weigh 1 + this
@@ -90,8 +91,8 @@ class TrainConfig:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
         if not (self.lr > 0 and math.isfinite(self.lr)):
             raise ValueError(f"lr must be > 0, got {self.lr}")
-        if self.device not in ("cpu", "cuda", "auto"):
-            raise ValueError(f"device must be cpu, cuda or auto, got {self.device!r}")
+        if self.device not in ("cpu", "cuda", "auto") and not re.fullmatch(r"cuda:[0-9]+", str(self.device)):
+            raise ConfigError("device", f"must be cpu, cuda, cuda:N or auto, not {self.device!r}")
         for name in ("steps", "epoch_size", "warmup_steps", "workers", "val_frames", "stop_after"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")

@@ -231,3 +231,17 @@ def test_resume_over_a_corrupt_route_record_is_one_line_naming_it(whole, suite, 
         before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
         one_line_error(autopilot(suite, out, "--resume"), f"{record}: not", "delete it", "--overwrite")
         assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_a_device_that_is_not_there_is_one_line(suite, tmp_path, monkeypatch):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)  # a CPU-only torch
+    one_line_error(run("--open-loop", tmp_path, "--checkpoint", "c.pt", "--device", "tpu"),
+                   "--device: must be cpu, cuda, cuda:N or auto, not 'tpu'")  # fmt: skip
+    one_line_error(run("--open-loop", tmp_path, "--checkpoint", "c.pt", "--device", "cuda:1"),
+                   "--device cuda:1: no CUDA device is available")  # fmt: skip
+    out = tmp_path / "out"
+    one_line_error(run("--agent", "php", "--checkpoint", "c.pt", "--suite", suite, "-o", out, "--device", "cuda:1"),
+                   "--device cuda:1: no CUDA device is available")  # fmt: skip
+    assert not out.exists()

@@ -158,3 +158,13 @@ def test_an_output_in_an_unwritable_folder_is_one_error_line(labelled, tmp_path,
         assert list(ro.iterdir()) == []
     finally:
         ro.chmod(0o755)
+
+
+def test_a_cuda_device_that_is_not_there_is_one_line(labelled, checkpoint, tmp_path, monkeypatch):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)  # a CPU-only torch
+    out = tmp_path / "out"
+    one_error(run(labelled, "--checkpoint", checkpoint, "-o", out, "--device", "cuda:1"),
+              "--device cuda:1: no CUDA device is available here; use --device cpu or auto")  # fmt: skip
+    assert not out.exists()

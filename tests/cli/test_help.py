@@ -27,3 +27,13 @@ def test_unknown_command_is_a_usage_error():
     result = CliRunner().invoke(cli, ["no-such-command"])
     assert result.exit_code == 2
     assert "No such command" in result.output
+
+
+@pytest.mark.parametrize("name", ["train", "eval", "export"])
+def test_device_defaults_to_auto_everywhere_and_says_so(name):
+    result = CliRunner().invoke(cli, [name, "--help"], terminal_width=200)
+    assert result.exit_code == 0, result.output
+    line = next(
+        line for line in result.output.splitlines() if line.strip().startswith(("--device TEXT", "--device DEVICE"))
+    )
+    assert "cpu, cuda, cuda:N or auto (cuda when there is one)" in line and "[default: auto]" in line, line

@@ -264,3 +264,13 @@ def test_an_output_in_an_unwritable_folder_is_one_error_line(data, tmp_path, mon
         assert list(ro.iterdir()) == []
     finally:
         ro.chmod(0o755)
+
+
+def test_a_cuda_device_that_is_not_there_is_one_line(data, tmp_path, monkeypatch):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)  # a CPU-only torch
+    out = tmp_path / "run"
+    one_line_error(run(data / "lab10", "-o", out, *TINY, "--device", "cuda:1"), "--device cuda:1: no CUDA device")
+    one_line_error(run(data / "lab10", "-o", out, *TINY, "--device", "tpu"), "--device: must be cpu, cuda, cuda:N")
+    assert not out.exists()
