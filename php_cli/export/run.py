@@ -9,7 +9,8 @@ files (``format="json"``), or ``OUT/frames.jsonl`` (``"jsonl"``), or JSONL lines
 stream (``out=None``); with ``png`` also ``OUT/<frame>.png`` (:mod:`.figure`), where
 ``<frame>`` is ``episode-EEEEE-frame-FFFFF``. A predictor whose N_d / N_p or camera set
 differ from the dataset's is refused before anything is read. The folder is built as a
-hidden sibling of OUT and renamed into place at the end, so OUT is never half-written.
+hidden sibling of OUT (``.OUT.tmp-PID``) and renamed into place at the end, so OUT is never
+half-written; the next export to OUT removes the sibling a killed export left.
 """
 
 from __future__ import annotations
@@ -218,6 +219,30 @@ def _line(doc: dict[str, Any]) -> str:
     return json.dumps(doc, allow_nan=False) + "\n"
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def clear_stale_staging(out: Path) -> list[Path]:
+    """Remove the hidden ``.<name>.tmp-PID`` / ``.<name>.old-PID`` folders beside ``out`` that a killed
+    export left (its process is gone; as the dataset writer drops an abandoned staging folder); the
+    folders removed. A live export's folders stay."""
+    removed = []
+    for kind in ("tmp", "old"):
+        for folder in out.parent.glob(f".{out.name}.{kind}-*"):
+            pid = folder.name.rpartition("-")[2]
+            if pid.isdigit() and folder.is_dir() and (int(pid) == os.getpid() or not _alive(int(pid))):
+                shutil.rmtree(folder, ignore_errors=True)
+                removed.append(folder)
+    return removed
+
+
 def _swap_in(work: Path, out: Path) -> None:
     """Rename the finished ``work`` folder to ``out``, replacing what is there."""
     old = None
@@ -309,8 +334,7 @@ def _write_folder(
     progress: Callable[[int], None] | None,
 ) -> tuple[int, int]:
     work = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    if work.exists():
-        shutil.rmtree(work)
+    clear_stale_staging(out)  # this process's own leftover too
     work.mkdir(parents=True)
     count = pngs = 0
     try:

@@ -168,3 +168,22 @@ def test_a_cuda_device_that_is_not_there_is_one_line(labelled, checkpoint, tmp_p
     one_error(run(labelled, "--checkpoint", checkpoint, "-o", out, "--device", "cuda:1"),
               "--device cuda:1: no CUDA device is available here; use --device cpu or auto")  # fmt: skip
     assert not out.exists()
+
+
+def test_the_staging_folder_of_a_killed_export_is_removed_by_the_next(labelled, tmp_path):
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()  # a process that no longer runs, as a killed export
+    alive = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        out = tmp_path / "x-json"
+        stale = [tmp_path / f".x-json.tmp-{gone.pid}", tmp_path / f".x-json.old-{gone.pid}"]
+        busy = tmp_path / f".x-json.tmp-{alive.pid}"  # an export still running
+        for folder in (*stale, busy):
+            folder.mkdir()
+            (folder / "episode-00000-frame-00000.json").write_text("{")
+        r = run(labelled, "--ground-truth", "--episodes", "0", "-o", out)
+        assert r.exit_code == 0, r.output
+        assert sorted(p.name for p in tmp_path.iterdir()) == sorted([out.name, busy.name])
+    finally:
+        alive.kill()
+        alive.wait()
