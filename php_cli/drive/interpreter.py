@@ -22,7 +22,9 @@ the ego frame (x forward, y left, [m]). Output is a :class:`Trajectory` in the s
 - **DLF** (Eq. 10). Only dir = 1 lanes count. Stop when a planned section is occupied
   within the stopping horizon ``v^2 / (2 a_comfort) + horizon_margin`` ahead of the
   front bumper, or when the chain has one point or none (the front stops at the one
-  point, the car braking to it on the lane's speed). The obstacle's rear lies
+  point, the car braking to it on the lane's speed), or when its path from the ego's foot
+  is shorter than ``MIN_PATH_LENGTH`` (a degenerate prediction: the ego at or past the
+  chain's end; the same stop at that end, ``short_path``). The obstacle's rear lies
   somewhere between the last free planned section and the first occupied one, so the
   car stops ``standoff`` before that free section (the nearer, safe end).
   ``dlf=False`` is the paper's Eq. 10 as written, Table IV row C: any planned section
@@ -59,6 +61,10 @@ import numpy as np
 from php_cli.label.double_edge import DoubleEdgeLabel
 from php_cli.world import geometry as geo
 from php_cli.world.scene import SIGNAL_RED, SIGNAL_YELLOW
+
+# A path from the ego's foot shorter than this has no direction to drive along; it stops as a path
+# of one point does (a weak network's chain of two points 0.2 m apart behind the foot gave one) [m].
+MIN_PATH_LENGTH = 0.01
 
 
 @dataclass(frozen=True)
@@ -301,6 +307,10 @@ def interpret(
     points, tangents = with_lane_behind(points, tangents, label, sec, order)
 
     path = from_ego(smooth(hermite(points, tangents, cfg.spacing / 2), cfg), cfg)
+    if len(path) < 2 or geo.cumulative_length(path)[-1] < MIN_PATH_LENGTH:
+        # The chain has points, but nothing of its line lies beyond the ego's foot on it (the ego is at or
+        # past its end, or the line folds back onto itself): no path to drive, the one-point stop at its end.
+        return _short_path(path[-1:], limit, cfg)
     profile = speed_profile(path, limit, cfg)
     stops: list[tuple[float, str]] = []
 
