@@ -185,4 +185,5 @@ def preset(name: str, **overrides: Any) -> ModelConfig:
     """A copy of preset ``name`` with ``overrides`` (field names of :class:`ModelConfig`)."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; presets: {', '.join(PRESETS)}")
-    return replace(PRESETS[name], loss=replace(PRESETS[name].loss), **overrides).validate()
+    overrides.setdefault("loss", replace(PRESETS[name].loss))  # a copy: the preset's own stays as it is
+    return replace(PRESETS[name], **overrides).validate()

@@ -176,12 +176,6 @@ def test_the_existence_term_pushes_unmatched_queries_down_and_matched_ones_up():
     assert float(grad[0]) < 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=TypeError,
-    reason="php_cli/model/config.py preset(): replace(..., loss=replace(preset.loss), **overrides) passes "
-    "loss twice when the overrides hold one (TypeError: got multiple values for keyword argument 'loss')",
-)
 def test_a_preset_takes_a_loss_config_override():
     # preset()'s overrides are ModelConfig field names, and loss is one of them.
     cfg = preset("tiny", nd=2, np=4, loss=LossConfig(match_lane=1.0))
