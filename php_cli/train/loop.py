@@ -96,8 +96,9 @@ class TrainConfig:
         for name in ("steps", "epoch_size", "warmup_steps", "workers", "val_frames", "stop_after"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        if self.log_every < 1 or self.checkpoint_every < 1:
-            raise ValueError("log_every and checkpoint_every must be >= 1")
+        for name in ("log_every", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ConfigError(name, f"must be at least 1, not {getattr(self, name)}")
         try:
             self.model.validate()
         except ValueError as e:

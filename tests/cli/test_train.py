@@ -274,3 +274,26 @@ def test_a_cuda_device_that_is_not_there_is_one_line(data, tmp_path, monkeypatch
     one_line_error(run(data / "lab10", "-o", out, *TINY, "--device", "cuda:1"), "--device cuda:1: no CUDA device")
     one_line_error(run(data / "lab10", "-o", out, *TINY, "--device", "tpu"), "--device: must be cpu, cuda, cuda:N")
     assert not out.exists()
+
+
+def test_checkpoint_every_and_log_every_zero_name_their_own_option(data, tmp_path):
+    out = tmp_path / "run"
+    one_line_error(
+        run(data / "lab10", "-o", out, *TINY, "--checkpoint-every", "0"), "--checkpoint-every: must be at least 1"
+    )
+    one_line_error(run(data / "lab10", "-o", out, *TINY, "--log-every", "0"), "--log-every: must be at least 1")
+    assert not out.exists()
+
+
+def test_init_with_weights_that_do_not_fit_their_config_writes_nothing(data, tmp_path):
+    import torch
+
+    first = tmp_path / "first"
+    assert run(data / "lab10", "-o", first, *TINY).exit_code == 0
+    state = torch.load(first / "last.pt", map_location="cpu", weights_only=True)
+    state["model"].pop(next(iter(state["model"])))  # a weight missing: they no longer fit the network
+    bad = tmp_path / "bad.pt"
+    torch.save(state, bad)
+    out = tmp_path / "run"
+    error_after_bars(run(data / "lab10", "-o", out, *TINY, "--init", bad), str(bad), "do not fit")
+    assert not out.exists()
