@@ -53,6 +53,14 @@ def names_from_stdin(key: str, what: str, producer: str, *, every_line: bool = F
     return names
 
 
+def dataset_from(value: str) -> str:
+    """A DATASET argument: the folder named, or for ``-`` the one on stdin (a path, or ``php gen-data`` /
+    ``php label``'s JSON line)."""
+    if value != "-":
+        return value
+    return names_from_stdin("out", "a dataset folder", "php gen-data or php label")[0]
+
+
 def end_bars() -> None:
     """Close every tqdm bar still open (a command that failed mid-bar), so an error line starts a line of its own."""
     tqdm_module = sys.modules.get("tqdm")

@@ -11,6 +11,7 @@ import click
 from php_cli.cli.common import (
     BadInput,
     check_device,
+    dataset_from,
     echo_warnings,
     emit,
     names_from_stdin,
@@ -77,7 +78,8 @@ def export(
     jsonl), plus a PNG per frame with --png (the paper's Figure 5: prediction and ground
     truth side by side); it appears only when finished, and a summary JSON line is
     printed. With -o - the documents stream to stdout as JSON lines and nothing else
-    goes there. php_cli.export.read_double_edges(OUT) loads them back.
+    goes there. php_cli.export.read_double_edges(OUT) loads them back. DATASET - reads
+    the folder from stdin (php label's line), --checkpoint - php train's (not both).
 
     \b
     Example:
@@ -90,11 +92,14 @@ def export(
     episode_list, frame_list = parse_indexes("--episodes", episodes), parse_indexes("--frames", frames)
     if ground_truth == (checkpoint is not None):
         raise BadInput("give --checkpoint CKPT to export predictions, or --ground-truth for the labels (not both)")
+    if dataset == "-" and checkpoint == "-":
+        raise BadInput("DATASET and --checkpoint: only one of them can be - (stdin holds one line to read)")
     stream = output == "-"
     if stream and cfg.format == "json":
         raise BadInput("-o -: stdout takes --format jsonl; name an output folder for --format json")
     if stream and cfg.png:
         raise BadInput("-o -: --png needs an output folder")
+    dataset = dataset_from(dataset)
     with echo_warnings():
         try:
             predictor = None

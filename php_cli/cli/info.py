@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from php_cli.cli.common import BadInput, echo_warnings, emit, output_option
+from php_cli.cli.common import BadInput, dataset_from, echo_warnings, emit, output_option
 from php_cli.dataset.format import DatasetError, atomic_write_json
 from php_cli.dataset.reader import validate
 
@@ -35,7 +35,7 @@ def _summary(report: dict) -> str:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a table.")
 @output_option(required=False, what="JSON file the report is also written to; its path is printed")
 def info(dataset: str, as_json: bool, output: str | None) -> None:
-    """Summarise DATASET (raw or labelled) and check every shard against its meta.
+    """Summarise DATASET (raw or labelled; ``-``: read it from stdin) and check every shard against its meta.
 
     Prints kind, episodes, frames, towns, weathers, format version, shards and size on
     disk. Exit 0 when the dataset is valid; 2 with one ``Error:`` line naming the bad
@@ -47,7 +47,9 @@ def info(dataset: str, as_json: bool, output: str | None) -> None:
       php info raw
       php info labelled --json | jq .frames
       php info raw -o runs/raw-report.json
+      php label raw -o labelled | php info -
     """
+    dataset = dataset_from(dataset)
     try:
         with echo_warnings():
             report = validate(dataset)

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 from click.core import ParameterSource
 
-from php_cli.cli.common import BadInput, echo_warnings, output_option
+from php_cli.cli.common import BadInput, dataset_from, echo_warnings, output_option
 from php_cli.dataset.format import DatasetError
 
 
@@ -24,7 +24,7 @@ from php_cli.dataset.format import DatasetError
 def view(
     ctx: click.Context, dataset: str, episode: int, frame: int, output: str, topdown_size: int | None, metres: float
 ) -> None:
-    """Draw frame FRAME of episode EPISODE of DATASET to a PNG; prints its path.
+    """Draw frame FRAME of episode EPISODE of DATASET (``-``: read it from stdin) to a PNG; prints its path.
 
     For a raw dataset: the four camera images, and below them the scene from above
     (lanes with their edges, junction lanes tinted, agents and the ego as boxes, lights
@@ -37,7 +37,9 @@ def view(
     Example:
       php view raw --episode 3 --frame 10 -o frame.png
       php view labelled --episode 3 --frame 10 --topdown-size 400 -o labels.png
+      php gen-data -o raw | php view - -o frame.png
     """
+    dataset = dataset_from(dataset)
     from php_cli.dataset.reader import Dataset, validate
     from php_cli.export.frame_view import ViewOptions, render_frame
 

@@ -187,3 +187,12 @@ def test_the_staging_folder_of_a_killed_export_is_removed_by_the_next(labelled, 
     finally:
         alive.kill()
         alive.wait()
+
+
+def test_dash_reads_the_dataset_from_stdin(labelled, checkpoint):
+    line = json.dumps({"out": str(labelled), "frames": 6}) + "\n"  # php label's line
+    result = run("-", "--ground-truth", "--episodes", "0", "-o", "-", input=line)
+    assert result.exit_code == 0, result.output
+    assert {json.loads(doc)["frame"]["dataset"] for doc in result.stdout.splitlines()} == {str(labelled)}
+    one_error(run("-", "--checkpoint", "-", "-o", "-", input=line),
+              "DATASET and --checkpoint: only one of them can be - (stdin holds one line to read)")  # fmt: skip

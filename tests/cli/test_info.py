@@ -149,3 +149,13 @@ def test_output_writes_the_report_to_a_file(tmp_path):
     assert result.stdout == f"{tmp_path / 'report.json'}\n"
     report = json.loads((tmp_path / "report.json").read_text())
     assert (report["episodes"], report["frames"], report["valid"]) == (2, 6, True)
+
+
+def test_dash_reads_the_dataset_from_stdin(tmp_path):
+    root = make(tmp_path / "raw")
+    for line in (f"{root}\n", json.dumps({"out": str(root), "frames": 6}) + "\n"):  # a path, php gen-data's line
+        result = CliRunner().invoke(cli, ["info", "-", "--json"], input=line)
+        assert result.exit_code == 0, result.output
+        assert json.loads(result.stdout)["path"] == str(root)
+    result = CliRunner().invoke(cli, ["info", "-"], input="")
+    assert result.exit_code == 2 and result.stderr.startswith("Error: stdin is empty"), result.output

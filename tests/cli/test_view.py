@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import cv2
 import numpy as np
 import pytest
@@ -88,3 +90,11 @@ def test_topdown_puts_the_ego_driving_up():
     assert tuple(img[v, u]) == COLOURS["vehicle"]  # the car ahead
     assert tuple(img[150, 100]) == COLOURS["ego"]
     assert tuple(img[100, 180]) == COLOURS["background"]  # off the lane
+
+
+def test_dash_reads_the_dataset_from_stdin(raw, tmp_path):
+    out = tmp_path / "frame.png"
+    line = json.dumps({"out": str(raw), "frames": 2}) + "\n"  # php gen-data's line
+    result = CliRunner().invoke(cli, ["view", "-", "-o", str(out)], input=line)
+    assert result.exit_code == 0, result.output
+    assert result.stdout == f"{out}\n" and out.exists()
