@@ -165,15 +165,31 @@ def run_merge(dirs: tuple[str, ...], output: str | None, overwrite: bool) -> Non
     emit(_result_line(out, summary))
 
 
+OPEN_LOOP_REPORT = "open_loop.json"
+
+
 def run_open_loop_cli(
-    labelled: str, checkpoint: str | None, device: str, frames: int | None, min_score: float | None = None
+    labelled: str,
+    checkpoint: str | None,
+    device: str,
+    frames: int | None,
+    min_score: float | None = None,
+    output: str | None = None,
+    overwrite: bool = False,
 ) -> None:
+    """The open-loop metrics on stderr (a table) and stdout (a JSON line); with ``output``, also
+    written to OUTPUT/open_loop.json (the line then starts with ``out`` and ``report``)."""
     from php_cli.evaluate.open_loop import format_table, run_open_loop
     from php_cli.label.reader import LabelledDataset
     from php_cli.model.inference import Predictor
 
     if not checkpoint:
         raise BadInput("--open-loop: needs --checkpoint CKPT (or - to read it from stdin)")
+    out = Path(output) if output else None
+    if out is not None and out.exists() and not out.is_dir():
+        raise BadInput(f"-o/--output {out}: exists and is not a folder")
+    if out is not None and not _is_empty(out) and not overwrite:
+        raise BadInput(f"{out}: not empty; use --overwrite to replace it")
     try:
         predictor = Predictor.load(_checkpoint_path(checkpoint), device=device)
         if min_score is not None:
@@ -183,6 +199,16 @@ def run_open_loop_cli(
     except DatasetError as e:
         raise BadInput(str(e)) from None
     click.echo(format_table(result), err=True)
+    if out is not None:
+        report = out / OPEN_LOOP_REPORT
+        try:
+            if overwrite and out.exists():
+                shutil.rmtree(out)
+            out.mkdir(parents=True, exist_ok=True)
+            cl.write_json_atomic(report, result)
+        except OSError as e:
+            raise BadInput(f"{e.filename or out}: cannot write the report ({e.strerror or e})") from None
+        result = {"out": str(out), "report": str(report), **result}
     emit(result)
 
 
@@ -198,7 +224,7 @@ def run_open_loop_cli(
 )
 @click.option("--checkpoint", type=str, default=None, help="The php agent's checkpoint (- reads php train's line).")
 @click.option("--suite", type=str, default=None, help="Route suite: short, long, routes42, or a suite JSON file.")
-@output_option(required=False, what="run folder", help="The run folder.")
+@output_option(required=False, what="run folder", help=f"The run folder (--open-loop: {OPEN_LOOP_REPORT} goes there).")
 @click.option("--routes", "routes_slice", type=str, default=None, help="Evaluate only routes i:j of the suite.")
 @click.option("--record", is_flag=True, help="Write OUT/videos/NNN.mp4 per route.")
 @click.option(
@@ -254,11 +280,11 @@ def eval_cmd(ctx: click.Context, merge_dirs: tuple[str, ...], agent_kind: str, c
       php eval --agent php --checkpoint runs/model/best.pt --suite short -o runs/eval-php --workers 2
       php eval --agent privileged --suite routes42 --routes 0:63 -o part1
       php eval --merge part1 part2 -o routes42-all
-      php eval --open-loop labelled --checkpoint runs/model/best.pt
+      php eval --open-loop labelled --checkpoint runs/model/best.pt -o runs/open-loop
     """
     with echo_warnings():
         if open_loop is not None:
-            return run_open_loop_cli(open_loop, checkpoint, device, frames, min_score)
+            return run_open_loop_cli(open_loop, checkpoint, device, frames, min_score, output, overwrite)
         if merge:
             return run_merge(merge_dirs, output, overwrite)
         if merge_dirs:

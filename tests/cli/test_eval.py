@@ -245,3 +245,28 @@ def test_a_device_that_is_not_there_is_one_line(suite, tmp_path, monkeypatch):
     one_line_error(run("--agent", "php", "--checkpoint", "c.pt", "--suite", suite, "-o", out, "--device", "cuda:1"),
                    "--device cuda:1: no CUDA device is available")  # fmt: skip
     assert not out.exists()
+
+
+def test_open_loop_writes_its_report_to_the_output_folder(tmp_path):
+    from php_cli.label.config import LabelConfig
+    from php_cli.model.checkpoint import save_checkpoint
+    from php_cli.model.inference import Predictor
+    from php_cli.sensors.camera import CameraRig
+    from tests.label.raw_fixture import write_raw
+
+    raw = write_raw(tmp_path / "raw")
+    assert CliRunner().invoke(cli, ["label", str(raw), "-o", str(tmp_path / "lab")]).exit_code == 0
+    net = Predictor.untrained("tiny", LabelConfig())
+    state = {"model": net.model.state_dict(), "model_config": net.config.to_dict(),
+             "label_config": net.label_config.to_dict(), "camera_rig": CameraRig.default().to_dict()}  # fmt: skip
+    ckpt = save_checkpoint(state, tmp_path / "best.pt")
+    out = tmp_path / "open"
+    args = ("--open-loop", tmp_path / "lab", "--checkpoint", ckpt, "--device", "cpu", "-o", out)
+    result = run(*args)
+    assert result.exit_code == 0, result.output
+    line = json.loads(result.stdout)
+    assert line["out"] == str(out) and line["report"] == str(out / "open_loop.json")
+    report = json.loads((out / "open_loop.json").read_text())
+    assert report == {k: v for k, v in line.items() if k not in ("out", "report")}
+    one_line_error(run(*args), f"{out}: not empty; use --overwrite")
+    assert run(*args, "--overwrite").exit_code == 0
