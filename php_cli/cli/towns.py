@@ -41,7 +41,8 @@ def format_table(rows: list[dict]) -> str:
 def towns(names: tuple[str, ...], as_json: bool, output: str | None) -> None:
     """List the towns (all of them, or NAMES): split, lanes, lane km, junctions, longest route.
 
-    max_route_km is the longest shortest route between two lanes of the town.
+    max_route_km is the longest shortest route between two lanes of the town. With -o the
+    PNG paths go to stdout, one a line (with --json: each town's "png"), and the table to stderr.
 
     \b
     Example:
@@ -54,7 +55,7 @@ def towns(names: tuple[str, ...], as_json: bool, output: str | None) -> None:
     unknown = [n for n in names if n not in TOWN_NAMES]
     if unknown:
         raise BadInput(f"unknown town {unknown[0]!r}; known towns: {', '.join(TOWN_NAMES)}")
-    rows = []
+    rows, written = [], []
     for name in names or TOWN_NAMES:
         town = get_town(name)
         facts = summary(town)
@@ -62,9 +63,12 @@ def towns(names: tuple[str, ...], as_json: bool, output: str | None) -> None:
         if output is not None:
             from php_cli.world.towns.plot import save_png
 
-            path = save_png(town, Path(output) / f"town_{name}.png")
-            click.echo(f"wrote {path}", err=True)
+            written.append(str(save_png(town, Path(output) / f"town_{name}.png")))
+            rows[-1]["png"] = written[-1]
     if as_json:
         emit(rows)
+    elif output is not None:  # the paths are the result; the table is for the reader
+        sys.stderr.write(format_table(rows) + "\n")
+        sys.stdout.write("".join(f"{path}\n" for path in written))
     else:
         sys.stdout.write(format_table(rows) + "\n")

@@ -55,11 +55,14 @@ def test_table():
 def test_selected_towns_and_png(tmp_path):
     result = CliRunner().invoke(cli, ["towns", "suburb", "--json", "--png", str(tmp_path)])
     assert result.exit_code == 0
-    assert [r["name"] for r in json.loads(result.stdout)] == ["suburb"]
+    assert [(r["name"], r["png"]) for r in json.loads(result.stdout)] == [("suburb", str(tmp_path / "town_suburb.png"))]
     assert (tmp_path / "town_suburb.png").stat().st_size > 1000
-    result = CliRunner().invoke(cli, ["towns", "figure8", "-o", str(tmp_path / "o")])  # -o/--output, as everywhere
+    out = tmp_path / "o"
+    result = CliRunner().invoke(cli, ["towns", "figure8", "suburb", "-o", str(out)])  # -o/--output, as everywhere
     assert result.exit_code == 0
-    assert (tmp_path / "o" / "town_figure8.png").stat().st_size > 1000
+    assert result.stdout == f"{out / 'town_figure8.png'}\n{out / 'town_suburb.png'}\n"  # the paths it wrote
+    assert "max_route_km" in result.stderr  # the table, for the reader
+    assert (out / "town_figure8.png").stat().st_size > 1000
 
 
 def test_unknown_town():
