@@ -12,6 +12,11 @@ A run folder holds ``run.json`` (agent, suite, config: what ``--resume`` and
 route ends) and, written by the CLI from the records alone, ``summary.json`` and
 ``summary.png``. :func:`evaluate` runs the routes that have no record yet, in this
 process or in ``workers`` spawned processes.
+
+Progress on stderr: one line per finished route (:func:`progress_line`) and, inside a
+route, :class:`RouteProgress`: a tqdm bar over the route's metres on a terminal, else
+(a log file, or several workers sharing one stream) a plain line every
+``PROGRESS_PERIOD_S`` seconds.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, TextIO
 
 import numpy as np
 
@@ -41,6 +46,7 @@ from php_cli.world.traffic import TrafficConfig
 RUN_FORMAT = "php-eval-run"
 ROUTE_FORMAT = "php-eval-route"
 FORMAT_VERSION = 1
+PROGRESS_PERIOD_S = 15.0  # wall seconds between progress lines inside a route when stderr is no terminal [s]
 
 
 class Agent(Protocol):
@@ -221,6 +227,85 @@ def run_route(
     return record
 
 
+class RouteProgress:
+    """Progress inside one route on a stream: an ``on_step`` callback for :func:`run_route`.
+
+    ``bar``: a tqdm bar over the route's metres (route progress), the simulated time and the
+    steps per second beside it, gone when the route ends (a terminal, one route at a time).
+    Else one plain line every ``period`` wall seconds (a log file; several worker processes on
+    one stream, whose lines never interleave within a line)::
+
+        short-000 city: 123 / 457 m (27 %), sim 45.6 s, 89.1 steps/s
+
+    :param entry: the route driven
+    :param bar: a tqdm bar, else plain lines
+    :param period: wall time between two lines [s] (lines only)
+    :param stream: where to write (default: ``sys.stderr`` at the first step)
+    :param clock: wall clock [s] (tests)
+    """
+
+    def __init__(self, entry: RouteEntry, *, bar: bool, period: float = PROGRESS_PERIOD_S,
+                 stream: TextIO | None = None, clock: Callable[[], float] = time.monotonic) -> None:  # fmt: skip
+        self.entry, self.bar, self.period, self.stream, self.clock = entry, bar, float(period), stream, clock
+        self._bar: Any = None
+        self._t0 = self._t_line = 0.0
+        self._steps_line = 0
+        self._started = False
+
+    def _start(self, episode: Episode) -> None:
+        self._started = True
+        self.stream = self.stream or sys.stderr
+        self._t0 = self._t_line = self.clock()
+        self._steps_line = episode.steps
+        if self.bar:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=round(float(episode.route.length), 1), desc=self.entry.id, unit="m",
+                             file=self.stream, leave=False, dynamic_ncols=True,
+                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} m [{elapsed}{postfix}]")  # fmt: skip
+
+    def __call__(self, episode: Episode, agent: Agent | None = None) -> None:
+        """After a physics step of ``episode``."""
+        if not self._started:
+            self._start(episode)
+        now = self.clock()
+        if self._bar is not None:
+            done = min(float(episode.monitor.progress), self._bar.total)
+            rate = episode.steps / max(now - self._t0, 1e-9)
+            self._bar.set_postfix_str(f"sim {episode.t:.1f} s, {rate:.1f} steps/s", refresh=False)
+            self._bar.update(done - self._bar.n)
+        elif now - self._t_line >= self.period:
+            rate = (episode.steps - self._steps_line) / max(now - self._t_line, 1e-9)
+            self.stream.write(self.line(episode, rate) + "\n")  # one write: whole lines from several workers
+            self.stream.flush()
+            self._t_line, self._steps_line = now, episode.steps
+
+    def line(self, episode: Episode, steps_per_s: float) -> str:
+        """The plain progress line of ``episode`` now."""
+        total = float(episode.route.length)
+        done = float(episode.monitor.progress)
+        pct = 100.0 * min(1.0, done / max(total, 1e-6))
+        return (f"{self.entry.id} {self.entry.town}: {done:.0f} / {total:.0f} m ({pct:.0f} %), "
+                f"sim {episode.t:.1f} s, {steps_per_s:.1f} steps/s")  # fmt: skip
+
+    def close(self) -> None:
+        """End the bar (lines need nothing)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+def route_progress_mode(progress: bool, workers: int, stream: TextIO | None = None) -> str | None:
+    """How :func:`evaluate` shows progress inside a route: ``"bar"`` (one route at a time on a
+    terminal), ``"lines"`` (a log file, or ``workers`` > 1: bars of several processes on one
+    terminal would overwrite each other) or None (``progress`` off)."""
+    if not progress:
+        return None
+    stream = stream or sys.stderr
+    isatty = getattr(stream, "isatty", None)
+    return "bar" if workers == 1 and callable(isatty) and isatty() else "lines"
+
+
 # -- a run folder ---------------------------------------------------------------------
 
 
@@ -274,27 +359,51 @@ def clean_temporaries(out: Path) -> None:
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(spec: AgentSpec, config: EvalConfig, out: str, record: bool) -> None:
+def _init_worker(
+    spec: AgentSpec, config: EvalConfig, out: str, record: bool, progress: str | None = None, period: float = 0.0
+) -> None:
     import torch
 
     torch.set_num_threads(1)
-    _WORKER.update(agent=spec.make(), config=config, out=Path(out), record=record)
+    _WORKER.update(agent=spec.make(), config=config, out=Path(out), record=record, progress=progress, period=period)
 
 
 def _run_one(entry: RouteEntry) -> dict[str, Any]:
-    return drive_and_write(entry, _WORKER["agent"], _WORKER["config"], _WORKER["out"], _WORKER["record"])
+    w = _WORKER
+    return drive_and_write(entry, w["agent"], w["config"], w["out"], w["record"], w["progress"], w["period"])
 
 
-def drive_and_write(entry: RouteEntry, agent: Agent, config: EvalConfig, out: Path, record: bool) -> dict[str, Any]:
-    """Run one route (recording its video if asked) and write its record atomically."""
+def drive_and_write(
+    entry: RouteEntry,
+    agent: Agent,
+    config: EvalConfig,
+    out: Path,
+    record: bool,
+    progress: str | None = None,
+    period: float = PROGRESS_PERIOD_S,
+) -> dict[str, Any]:
+    """Run one route (recording its video if asked) and write its record atomically.
+
+    :param progress: progress inside the route on stderr, ``"bar"`` or ``"lines"`` (:class:`RouteProgress`); None: none
+    :param period: wall time between two progress lines [s]
+    """
     recorder = None
     if record:
         from php_cli.evaluate.record import RouteRecorder
 
         recorder = RouteRecorder(Path(out) / "videos" / f"{entry.index:03d}.mp4", entry, config.dt)
+    shown = RouteProgress(entry, bar=progress == "bar", period=period) if progress else None
+    callbacks = [c for c in (recorder.add if recorder else None, shown) if c is not None]
+
+    def on_step(episode: Episode, agent: Agent) -> None:
+        for callback in callbacks:
+            callback(episode, agent)
+
     try:
-        rec = run_route(entry, agent, config, on_step=recorder.add if recorder else None)
+        rec = run_route(entry, agent, config, on_step=on_step if callbacks else None)
     finally:
+        if shown is not None:
+            shown.close()
         if recorder is not None:
             recorder.close()
     write_json_atomic(route_path(out, entry.index), rec)
@@ -318,20 +427,27 @@ def evaluate(
     workers: int = 1,
     record: bool = False,
     progress: bool = True,
+    progress_period: float | None = None,
 ) -> dict[int, dict[str, Any]]:
     """Drive the routes ``indices`` of ``suite`` that have no record in ``out`` yet; all their records.
 
     :param agent: an agent already built from ``spec`` (used when ``workers`` is 1)
     :param workers: processes; each builds its own agent from ``spec``
+    :param progress: a line per finished route on stderr, and progress inside each route
+        (:func:`route_progress_mode`: a bar on a terminal with one worker, else plain lines)
+    :param progress_period: wall time between two progress lines inside a route [s];
+        None: ``PROGRESS_PERIOD_S``
     """
     out = Path(out)
     clean_temporaries(out)
     have = load_records(out)
     todo = [suite.routes[i] for i in indices if i not in have]
     done = len(indices) - len(todo)
+    mode = route_progress_mode(progress, workers if len(todo) > 1 else 1)
+    period = PROGRESS_PERIOD_S if progress_period is None else float(progress_period)
     if todo and workers > 1:
         ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(min(workers, len(todo)), _init_worker, (spec, config, str(out), record)) as pool:
+        with ctx.Pool(min(workers, len(todo)), _init_worker, (spec, config, str(out), record, mode, period)) as pool:
             for rec in pool.imap_unordered(_run_one, todo):
                 have[rec["index"]] = rec
                 done += 1
@@ -340,7 +456,7 @@ def evaluate(
     elif todo:
         agent = agent or spec.make()
         for entry in todo:
-            rec = drive_and_write(entry, agent, config, out, record)
+            rec = drive_and_write(entry, agent, config, out, record, mode, period)
             have[rec["index"]] = rec
             done += 1
             if progress:
