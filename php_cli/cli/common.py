@@ -154,6 +154,15 @@ class AtLeast(click.ParamType):
         return number
 
 
+class OneOf(click.Choice):
+    """``click.Choice`` whose bad value is a one-line error naming the option (no usage lines)."""
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
+        if value in self.choices:
+            return value
+        raise BadInput(f"{_option_label(param)}: must be one of {', '.join(map(str, self.choices))}, not {value!r}")
+
+
 class OpenUnit(click.ParamType):
     """A number strictly between 0 and 1 (a score cut-off); a bad one is a one-line error naming the option."""
 

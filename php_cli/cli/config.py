@@ -11,7 +11,8 @@ error messages read the same everywhere:
     to other declarations (``{"np": "--np"}`` or ``{"image_size": ("-s", "--image-size")}``).
     Help text is the field's trailing comment (or ``metadata["help"]``) with the
     dataclass default shown (``metadata["default_help"]`` replaces a long one;
-    ``metadata["metavar"]`` names the value). Nested dataclass fields get no flag; they
+    ``metadata["metavar"]`` names the value; ``metadata["choices"]`` makes it a
+    choice of those values). Nested dataclass fields get no flag; they
     are set by the file or ``--set a.b=value``. It also adds ``--config FILE`` (a JSON
     object, keys as field names, ``-`` or ``_``) and ``--set KEY=VALUE`` (repeatable, any
     field, the value parsed as JSON, else taken as a string). The command receives each
@@ -73,7 +74,7 @@ from typing import Any
 import click
 from click.core import ParameterSource
 
-from php_cli.cli.common import BadInput
+from php_cli.cli.common import BadInput, OneOf
 from php_cli.dataset.config_io import ConfigError, config_from_dict, convert_value, field_hints, known_keys
 
 CONFIG_PARAM = "config_file"
@@ -202,7 +203,7 @@ def config_options(
         decls = (decls,) if isinstance(decls, str) else tuple(decls)
         text = f.metadata.get("help") or comments.get(f.name, "")
         default = _default_text(f)
-        if default is not None:
+        if default is not None and "[default:" not in text:  # a help that states its default keeps it
             text = f"{text}  [default: {default}]".strip()
         if hint is bool:
             long = max(decls, key=len)
@@ -212,6 +213,8 @@ def config_options(
             )  # fmt: skip
         else:
             kind = FieldType(hint, f.name, f.metadata.get("parse"), f.metadata.get("metavar"))
+            if "choices" in f.metadata:  # a closed list: shown in --help, checked as it is parsed
+                kind = OneOf(tuple(f.metadata["choices"]))
             option = click.option(*decls, f.name, type=kind, default=None, help=text)
         decorators.append(option)
     decorators.append(

@@ -220,10 +220,12 @@ def run_open_loop_cli(
     type=str,
     default=None,
     metavar="php|privileged|autopilot",
-    help="Who drives: the network (php), the ground-truth double-edge (privileged), the expert (autopilot).",
+    help="Who drives: the network (php), the ground-truth double-edge (privileged), the expert (autopilot).  "
+    "[required but with --open-loop or --merge]",
 )
 @click.option("--checkpoint", type=str, default=None, help="The php agent's checkpoint (- reads php train's line).")
-@click.option("--suite", type=str, default=None, help="Route suite: short, long, routes42, or a suite JSON file.")
+@click.option("--suite", type=str, default=None, help="Route suite: short, long, routes42, or a suite JSON file.  "
+              "[required but with --open-loop or --merge]")  # fmt: skip
 @output_option(required=False, what="run folder", help=f"The run folder (--open-loop: {OPEN_LOOP_REPORT} goes there).")
 @click.option("--routes", "routes_slice", type=str, default=None, help="Evaluate only routes i:j of the suite.")
 @click.option("--record", is_flag=True, help="Write OUT/videos/NNN.mp4 per route.")

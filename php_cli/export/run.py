@@ -62,10 +62,11 @@ class PredictorLike(Protocol):
 
 @dataclass
 class ExportConfig:
-    format: str | None = (
-        None  # json (a file per frame) or jsonl (a line per frame); default: jsonl to stdout, else json
-    )
-    min_score: float | None = None  # drop double-edges scoring below this  [default: the checkpoint's min_score]
+    format: str | None = field(default=None, metadata={
+        "help": "json (a file per frame) or jsonl (a line per frame)", "choices": FORMATS,
+        "default_help": "jsonl to stdout (-o -), else json"})  # fmt: skip
+    min_score: float | None = field(default=None, metadata={
+        "help": "drop double-edges scoring below this", "default_help": "the checkpoint's min_score"})  # fmt: skip
     dlf: bool = True  # the interpreter applies double-edge late fusion (Eq. 10)
     png: bool = False  # also draw every frame (the paper's Figure 5) as OUT/<frame>.png
     batch_size: int = 8  # frames per network call

@@ -41,7 +41,7 @@ from php_cli.dataset.config_io import ConfigError
 from php_cli.dataset.format import DatasetError
 from php_cli.label.config import LabelConfig
 from php_cli.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from php_cli.model.config import ModelConfig
+from php_cli.model.config import PRESETS, ModelConfig
 from php_cli.model.inference import outputs_to_numpy, resolve_device
 from php_cli.model.loss import TERMS, PHPLoss
 from php_cli.model.network import PHPNet
@@ -50,7 +50,7 @@ from php_cli.train.data import FrameCache, load_frames, open_datasets, sample_we
 
 @dataclass
 class TrainConfig:
-    preset: str = "small"  # the network to start from: paper | small | tiny
+    preset: str = field(default="small", metadata={"choices": tuple(PRESETS)})  # the network to start from
     hef: bool = True  # hierarchical feature early fusion (off: Table IV rows A/B)
     tgp: bool = True  # target-guided planning (off: Table IV rows A/C)
     epochs: int = 10  # passes over the (re-weighted) training frames

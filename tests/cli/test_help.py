@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from click.testing import CliRunner
 
@@ -37,3 +39,25 @@ def test_device_defaults_to_auto_everywhere_and_says_so(name):
         line for line in result.output.splitlines() if line.strip().startswith(("--device TEXT", "--device DEVICE"))
     )
     assert "cpu, cuda, cuda:N or auto (cuda when there is one)" in line and "[default: auto]" in line, line
+
+
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_no_option_shows_two_defaults(name):
+    text = " ".join(CliRunner().invoke(cli, [name, "--help"], terminal_width=200).output.split())
+    assert not re.search(r"\[default: [^]]*\]\s*\[default:", text), text
+
+
+def test_export_help_says_what_format_and_min_score_default_to():
+    text = " ".join(CliRunner().invoke(cli, ["export", "--help"], terminal_width=200).output.split())
+    assert "--format [json|jsonl] json (a file per frame) or jsonl (a line per frame) [default: jsonl to stdout" in text
+    assert "drop double-edges scoring below this [default: the checkpoint's min_score]" in text
+
+
+def test_train_preset_is_a_choice_and_eval_marks_agent_and_suite_required():
+    train = " ".join(CliRunner().invoke(cli, ["train", "--help"], terminal_width=200).output.split())
+    assert "--preset [paper|small|tiny]" in train
+    bad = CliRunner().invoke(cli, ["train", "x", "-o", "y", "--preset", "huge"])
+    assert bad.exit_code == 2 and bad.stderr == "Error: --preset: must be one of paper, small, tiny, not 'huge'\n"
+    text = " ".join(CliRunner().invoke(cli, ["eval", "--help"], terminal_width=200).output.split())
+    for option in ("--agent php|privileged|autopilot", "--suite TEXT"):
+        assert re.search(re.escape(option) + r" [^[]*\[required but with --open-loop or --merge\]", text), option
