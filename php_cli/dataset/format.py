@@ -220,6 +220,20 @@ def fsync_file(path: Path) -> None:
         os.close(fd)
 
 
+def new_file_mode() -> int:
+    """The mode ``open()`` gives a new file under the user's umask (``0o666 & ~umask``), for files
+    made by ``tempfile.mkstemp``, which are always 0600."""
+    try:  # Linux says it without changing it
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def temp_name(path: Path) -> Path:
     """A hidden temporary name beside ``path`` that no reader mistakes for the real file."""
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")

@@ -35,6 +35,7 @@ from typing import Any, Protocol, TextIO
 import numpy as np
 
 from php_cli.dataset.config_io import ConfigError, config_from_dict
+from php_cli.dataset.format import new_file_mode
 from php_cli.evaluate import scoring
 from php_cli.evaluate.suites import RouteEntry, Suite
 from php_cli.world.geometry import bodies_overlap
@@ -318,6 +319,7 @@ def write_json_atomic(path: Path, obj: Any) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.fchmod(fd, new_file_mode())  # mkstemp's 0600 -> the user's umask, as open() gives
     try:
         with os.fdopen(fd, "w") as f:
             json.dump(obj, f, indent=1)

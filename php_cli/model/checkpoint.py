@@ -17,7 +17,7 @@ from typing import Any
 
 import torch
 
-from php_cli.dataset.format import DatasetError
+from php_cli.dataset.format import DatasetError, new_file_mode
 
 FORMAT = "php-checkpoint/1"
 
@@ -31,6 +31,7 @@ def save_checkpoint(state: dict[str, Any], path: str | os.PathLike) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.fchmod(fd, new_file_mode())  # mkstemp's 0600 -> the user's umask, as open() gives
     try:
         with os.fdopen(fd, "wb") as f:
             torch.save({"format": FORMAT, **state}, f)

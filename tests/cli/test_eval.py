@@ -270,3 +270,15 @@ def test_open_loop_writes_its_report_to_the_output_folder(tmp_path):
     assert report == {k: v for k, v in line.items() if k not in ("out", "report")}
     one_line_error(run(*args), f"{out}: not empty; use --overwrite")
     assert run(*args, "--overwrite").exit_code == 0
+
+
+def test_run_files_are_written_with_the_users_umask(suite, tmp_path):
+    out = tmp_path / "run"
+    old = os.umask(0o027)
+    try:
+        result_of(autopilot(suite, out, "--routes", "0:1"))
+    finally:
+        os.umask(old)
+    modes = {str(p.relative_to(out)): p.stat().st_mode & 0o777 for p in out.rglob("*") if p.is_file()}
+    assert {"run.json", "routes/000.json", "summary.json"} <= set(modes)
+    assert modes == dict.fromkeys(modes, 0o640), modes  # not mkstemp's 0600

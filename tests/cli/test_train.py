@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 
 import pytest
@@ -297,3 +298,16 @@ def test_init_with_weights_that_do_not_fit_their_config_writes_nothing(data, tmp
     out = tmp_path / "run"
     error_after_bars(run(data / "lab10", "-o", out, *TINY, "--init", bad), str(bad), "do not fit")
     assert not out.exists()
+
+
+def test_run_files_are_written_with_the_users_umask(data, tmp_path):
+    out = tmp_path / "run"
+    old = os.umask(0o027)
+    try:
+        r = run(data / "lab10", "--val", data / "lab10", "-o", out, *TINY)
+    finally:
+        os.umask(old)
+    assert r.exit_code == 0, r.output
+    modes = {p.name: p.stat().st_mode & 0o777 for p in out.iterdir()}
+    assert {"best.pt", "last.pt", "config.json"} <= set(modes)
+    assert modes == dict.fromkeys(modes, 0o640), modes  # not mkstemp's 0600
