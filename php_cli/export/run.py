@@ -134,6 +134,16 @@ def rethreshold(pred: Prediction, min_score: float) -> Prediction:
     )
 
 
+def frame_time(t: float, fps: float | None) -> float:
+    """A recorded timestamp [s] on the frame period's grid (``k / fps``, so 0.9999999999999999 reads
+    1.0); one off that grid (a warm-up that is not a whole number of frames) to the microsecond."""
+    if fps and fps > 0:
+        k = round(t * fps)
+        if abs(t * fps - k) < 1e-6:
+            return k / fps
+    return round(t, 6)
+
+
 @dataclass
 class _Frame:
     """One exported frame: its document and what its picture needs."""
@@ -159,6 +169,8 @@ def _frames(
         return interpret(label, speed, dlf=cfg.dlf, config=cfg.interpreter)
 
     base = {"source": "prediction" if predictor is not None else "ground_truth", "dataset": str(source.root)}
+    fps = source.raw.info.get("fps")
+    fps = float(fps) if isinstance(fps, int | float) and not isinstance(fps, bool) else None
     if source.labelled is not None:
         base["raw_dataset"] = str(source.raw.root)
     if predictor is not None:
@@ -176,6 +188,8 @@ def _frames(
                 truth = batch.labels[j] if batch.labels is not None else None
                 name = f"episode-{meta['episode_index']:05d}-frame-{meta['frame_index']:05d}"
                 meta = {**meta, **base}
+                if isinstance(meta.get("timestamp"), float):
+                    meta["timestamp"] = frame_time(meta["timestamp"], fps)
                 if preds is None:
                     traj = trajectory(truth, speed)
                     doc = frame_document(

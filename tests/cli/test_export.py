@@ -196,3 +196,24 @@ def test_dash_reads_the_dataset_from_stdin(labelled, checkpoint):
     assert {json.loads(doc)["frame"]["dataset"] for doc in result.stdout.splitlines()} == {str(labelled)}
     one_error(run("-", "--checkpoint", "-", "-o", "-", input=line),
               "DATASET and --checkpoint: only one of them can be - (stdin holds one line to read)")  # fmt: skip
+
+
+def test_timestamps_are_rounded_to_the_frame_period(labelled, monkeypatch):
+    from php_cli.export.run import frame_time
+    from php_cli.export.source import ExportSource
+
+    assert frame_time(sum([0.1] * 10), 10.0) == 1.0 and frame_time(0.1 + 0.2, 10.0) == 0.3
+    assert frame_time(0.7000000000000001, 2.0) == 0.7  # off the 0.5 s grid: to the microsecond
+    read = ExportSource.read
+
+    def summed(self, *args, **kwargs):  # timestamps as a sum of steps reads them: 0.9999999999999999
+        batch = read(self, *args, **kwargs)
+        for m in batch.meta:
+            m["timestamp"] = m["timestamp"] * (1 - 1e-16)
+        return batch
+
+    monkeypatch.setattr(ExportSource, "read", summed)
+    result = run(labelled, "--ground-truth", "--episodes", "0", "-o", "-")
+    assert result.exit_code == 0, result.output
+    assert '"timestamp": 0.9999' not in result.stdout
+    assert [json.loads(doc)["frame"]["timestamp"] for doc in result.stdout.splitlines()] == [0.0, 0.5, 1.0]
