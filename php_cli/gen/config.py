@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from php_cli.dataset.config_io import ConfigError, config_from_dict
+from php_cli.gen.noise import NoiseConfig
 from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.imu import ImuGpsConfig
 from php_cli.sensors.weather import WEATHERS
@@ -65,6 +66,7 @@ class GenConfig:
     traffic: TrafficConfig = field(default_factory=TrafficConfig)
     render: RenderConfig = field(default_factory=RenderConfig)
     sensors: ImuGpsConfig = field(default_factory=ImuGpsConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)  # steering noise on a share of episodes (off: share 0)
 
     @property
     def steps_per_frame(self) -> int:
@@ -98,6 +100,7 @@ class GenConfig:
             raise ConfigError("warmup" if self.warmup < 0 else "plan_tail", "must not be negative")
         if self.seed < 0:
             raise ConfigError("seed", f"must not be negative, not {self.seed}")
+        self.noise.check()
         for key, names, known in (("towns", self.towns, TOWN_NAMES), ("weathers", self.weathers, list(WEATHERS))):
             if not names:
                 raise ConfigError(key, "none given")

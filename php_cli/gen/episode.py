@@ -26,11 +26,13 @@ import numpy as np
 import pyarrow as pa
 
 from php_cli.gen.config import GenConfig
+from php_cli.gen.noise import SteeringNoise
 from php_cli.gen.schema import frames_table
 from php_cli.sensors.camera import CameraRig
 from php_cli.sensors.imu import gps_readings, imu_readings
 from php_cli.sensors.render import opencv_threads, render_views
 from php_cli.sensors.weather import get_weather
+from php_cli.world.driver import STEER_MAX
 from php_cli.world.scene import SceneState
 from php_cli.world.sim import Episode, EpisodeConfig
 from php_cli.world.towns import get_town
@@ -103,7 +105,7 @@ def generate_episode(unit: WorkUnit, cfg: GenConfig) -> EpisodeResult:
         EpisodeConfig(dt=cfg.dt, route_length=cfg.route_length, traffic=cfg.traffic, pedestrians=cfg.pedestrians),
     )
     timings["setup"] += time.perf_counter() - t0  # town (built once per process), route, traffic
-    rec, xy, heading = _simulate(ep, cfg, timings)
+    rec, xy, heading = _simulate(ep, cfg, timings, unit)
     key = {**asdict(unit), "route_length": round(float(ep.route.length), 3), "outcome": ep.reason or "running"}
     if not rec.scenes:
         return EpisodeResult(unit, key, None, dict(timings), ep.steps)
@@ -136,20 +138,36 @@ def generate_episode(unit: WorkUnit, cfg: GenConfig) -> EpisodeResult:
     return EpisodeResult(unit, key, table, dict(timings), ep.steps)
 
 
-def _simulate(ep: Episode, cfg: GenConfig, timings: dict[str, float]) -> tuple[_Recording, np.ndarray, np.ndarray]:
+def recorded_control(ep: Episode, steer_offset: float) -> tuple[float, float]:
+    """The control a frame records: what the ego did, but the expert's own steering (within the
+    ego's bounds) while noise was added to it, so that the data shows the expert's command."""
+    executed = ep.last_action
+    steer = float(executed["steering"])
+    if steer_offset:
+        steer = float(np.clip(ep.expert_action["steering"], -STEER_MAX, STEER_MAX))
+    return steer, float(executed["acceleration"])
+
+
+def _simulate(
+    ep: Episode, cfg: GenConfig, timings: dict[str, float], unit: WorkUnit
+) -> tuple[_Recording, np.ndarray, np.ndarray]:
     """Drive the episode; the frames and the ego's track (pose after every step, step 0 = start)."""
     rec = _Recording()
     xy = [np.array(ep.ego.position, np.float64)]
     heading = [float(ep.ego.heading)]
     odometer = [0.0]  # arc length driven up to each step [m]
 
-    def advance() -> None:
+    noise = SteeringNoise(cfg.noise, _stream(unit, 3), cfg.dt)
+
+    def advance() -> float:
         t0 = time.perf_counter()
-        ep.step()
+        offset = noise.offset()
+        ep.step(steer_offset=offset)
         timings["simulate"] += time.perf_counter() - t0
         xy.append(np.array(ep.ego.position, np.float64))
         heading.append(float(ep.ego.heading))
         odometer.append(odometer[-1] + float(np.linalg.norm(xy[-1] - xy[-2])))
+        return offset
 
     next_frame = cfg.warmup_steps
     while not ep.done and len(rec.scenes) < cfg.frames:
@@ -160,8 +178,8 @@ def _simulate(ep: Episode, cfg: GenConfig, timings: dict[str, float]) -> tuple[_
             rec.steps.append(ep.steps)
             rec.timestamps.append(ep.t)
             rec.speeds.append(float(ep.ego.speed))
-            advance()
-            rec.controls.append((float(ep.last_action["steering"]), float(ep.last_action["acceleration"])))
+            offset = advance()
+            rec.controls.append(recorded_control(ep, offset))
             next_frame += cfg.steps_per_frame
         else:
             advance()

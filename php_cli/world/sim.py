@@ -85,6 +85,7 @@ class Episode:
         self.timeout = self.cfg.timeout_per_m * self.route.length + 5.0
         self.traffic.populate(self.ego, self.route.polyline[:60], initial=True)
         self.last_action = {"steering": 0.0, "acceleration": 0.0}
+        self.expert_action = dict(self.last_action)
 
     def driver_for(self, params: DriverParams) -> Driver:
         """A driver with ``params`` (each vehicle keeps its own)."""
@@ -95,8 +96,10 @@ class Episode:
         walkers = self.walkers.walkers if self.walkers else []
         return [*self.traffic.cars, self.ego, *walkers]
 
-    def step(self, action: dict | None = None) -> dict:
-        """Advance one physics step; ``action`` overrides the expert for the ego."""
+    def step(self, action: dict | None = None, steer_offset: float = 0.0) -> dict:
+        """Advance one physics step; ``action`` overrides the expert for the ego, ``steer_offset``
+        [rad] is added to the steering the ego gets (noise injection); ``expert_action`` keeps the
+        expert's own command."""
         dt = self.cfg.dt
         self.lights.update(self.t)
         if self.walkers:
@@ -109,8 +112,11 @@ class Episode:
         self.traffic.act(occ, claims, self.t, self.ego.position, self.steps)
         expert_action = self.expert.act(self.ego, occ, claims)
         self.ego.path = self.expert.path
-        chosen = expert_action if action is None else action
-        self.ego.act(dict(chosen))
+        self.expert_action = dict(expert_action)
+        chosen = dict(expert_action if action is None else action)
+        if steer_offset:
+            chosen["steering"] = float(chosen["steering"]) + steer_offset
+        self.ego.act(chosen)
         self.traffic.step(dt)
         before = self.ego.position.copy()
         self.ego.step(dt)
