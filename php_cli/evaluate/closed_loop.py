@@ -255,7 +255,8 @@ class RouteProgress:
 
     def _start(self, episode: Episode) -> None:
         self._started = True
-        self.stream = self.stream or sys.stderr
+        if self.stream is None:
+            self.stream = sys.stderr
         self._t0 = self._t_line = self.clock()
         self._steps_line = episode.steps
         if self.bar:
@@ -274,7 +275,7 @@ class RouteProgress:
             done = min(float(episode.monitor.progress), self._bar.total)
             rate = episode.steps / max(now - self._t0, 1e-9)
             self._bar.set_postfix_str(f"sim {episode.t:.1f} s, {rate:.1f} steps/s", refresh=False)
-            self._bar.update(done - self._bar.n)
+            self._bar.update(max(0.0, done - self._bar.n))
         elif now - self._t_line >= self.period:
             rate = (episode.steps - self._steps_line) / max(now - self._t_line, 1e-9)
             self.stream.write(self.line(episode, rate) + "\n")  # one write: whole lines from several workers
@@ -302,7 +303,7 @@ def route_progress_mode(progress: bool, workers: int, stream: TextIO | None = No
     terminal would overwrite each other) or None (``progress`` off)."""
     if not progress:
         return None
-    stream = stream or sys.stderr
+    stream = sys.stderr if stream is None else stream
     isatty = getattr(stream, "isatty", None)
     return "bar" if workers == 1 and callable(isatty) and isatty() else "lines"
 
