@@ -25,16 +25,15 @@ with a zero denominator, AP without any ground truth) are ``None``.
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from php_cli.dataset.format import DatasetError
 from php_cli.model.prediction import SIGNAL_NAMES, Prediction
+from php_cli.progress import progress_bar
 
 PRED_KEYS = ("points", "score", "int_prob", "dir_prob", "occ_prob", "plan_prob", "speed", "signal_prob")
 GT_KEYS = ("points", "valid", "int", "dir", "occ", "plan", "speed", "signal")
@@ -551,7 +550,7 @@ def run_open_loop(
     _check_compatible(predictor, dataset)
     indices = _frame_indices(len(dataset), frames, dataset.root)
     metrics = OpenLoopMetrics(config or OpenLoopConfig(min_score=float(predictor.min_score)))
-    with tqdm(total=len(indices), unit="frame", desc="open loop", file=sys.stderr, disable=not progress) as bar:
+    with progress_bar(len(indices), "open loop", "frame", enabled=progress) as bar:
         for start in range(0, len(indices), batch_size):
             batch = dataset.batch(indices[start : start + batch_size])
             images = {name: batch["images"][name] for name in predictor.camera_names}

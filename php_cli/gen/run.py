@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import multiprocessing
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ from php_cli.dataset.writer import MAX_SHARD_BYTES, DatasetWriter
 from php_cli.gen.config import ConfigError, GenConfig
 from php_cli.gen.episode import EpisodeResult, WorkUnit, camera_rig, generate_episode, work_plan
 from php_cli.gen.schema import raw_frame_fields
+from php_cli.progress import progress_bar
 
 RUN_CONFIG_PATH = "meta/gen_config.json"
 KEY_FIELDS = ("town", "seed")
@@ -46,7 +46,7 @@ class RunOptions:
     resume: bool = False
     overwrite: bool = False
     max_shard_bytes: int = MAX_SHARD_BYTES  # shards are closed at this size [bytes]
-    progress: bool = True  # a tqdm bar on stderr (on a terminal only)
+    progress: bool = True  # a tqdm bar on stderr (a line every 15 s when stderr is not a terminal)
 
     def check(self) -> None:
         """Raise ConfigError naming the first bad option."""
@@ -145,8 +145,6 @@ def generate_dataset(cfg: GenConfig, opts: RunOptions) -> dict[str, Any]:
         resume), shards, short_episodes (ended with under half the frames), empty_episodes
         (ended before their first frame, not written), num_shards, shard_index
     """
-    from tqdm import tqdm
-
     start = time.perf_counter()
     check_run(cfg, opts)
     plan = work_plan(cfg, opts.num_shards, opts.shard_index)
@@ -164,8 +162,7 @@ def generate_dataset(cfg: GenConfig, opts: RunOptions) -> dict[str, Any]:
     try:
         atomic_write_json(writer.work / RUN_CONFIG_PATH, _run_identity(cfg, opts))
         pending = [u for u in plan if not writer.is_done({"town": u.town, "seed": u.seed})]
-        bar = tqdm(total=len(pending), desc="gen-data", unit="episode", file=sys.stderr,
-                   disable=None if opts.progress else True)  # fmt: skip
+        bar = progress_bar(len(pending), "gen-data", "episode", enabled=opts.progress)
         for result in _results(pending, cfg, opts.workers):
             if result.table is None:
                 empty.append(result.unit.episode_index)

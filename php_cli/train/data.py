@@ -20,12 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from php_cli.dataset.format import DatasetError
 from php_cli.label.config import LabelConfig
 from php_cli.label.reader import LabelledDataset
 from php_cli.model.inputs import prepare_views
+from php_cli.progress import progress_bar
 
 LABEL_TENSORS = ("points", "valid", "int", "dir", "occ", "plan", "speed", "signal", "target_point")
 
@@ -104,7 +104,7 @@ def load_frames(
     speed = torch.empty(total, dtype=torch.float32)
     labels: dict[str, list[np.ndarray]] = {k: [] for k in LABEL_TENSORS}
     sources, at = [], 0
-    bar = tqdm(total=total, desc="decode", unit="frame", disable=not progress, leave=False)
+    bar = progress_bar(total, "decode", "frame", enabled=progress, leave=False)
     for ds in datasets:
         missing = [c for c in cameras if c not in ds.camera_names]
         if missing:

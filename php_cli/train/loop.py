@@ -73,6 +73,7 @@ class TrainConfig:
     amp: bool = True  # bfloat16 autocast on CUDA (ignored on CPU)
     stop_after: int = 0  # end this process after this many steps, as if interrupted (0: run to the end)
     init: str = ""  # a checkpoint whose weights (and network config) start the run: fine-tuning ("" = from scratch)
+    cameras: list[str] = field(default_factory=list)  # cameras the network reads ([]: every camera of the datasets)
     model: ModelConfig = field(default_factory=ModelConfig)  # the preset's, with --set model.KEY=VALUE over it
 
     def validate(self) -> TrainConfig:
@@ -341,7 +342,7 @@ def train(
         model_cfg = _init_config(Path(cfg.init), start, model_cfg)
     train_sets = open_datasets(datasets)
     label_cfg: LabelConfig = train_sets[0].config
-    cameras = tuple(c for c in train_sets[0].camera_names)
+    cameras = tuple(cfg.cameras) or tuple(train_sets[0].camera_names)
     if resumed is not None or start is not None:
         source = out / "last.pt" if resumed is not None else Path(cfg.init)
         if (model_cfg.nd, model_cfg.np, tuple(model_cfg.bev_range)) != (
@@ -384,7 +385,7 @@ def train(
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     random.seed(cfg.seed)
-    model = PHPNet(model_cfg).to(device)
+    model = PHPNet(model_cfg, rig).to(device)
     loss_fn = PHPLoss(model_cfg).to(device)
     optimizer = make_optimizer(model, cfg)
     epoch_size = cfg.epoch_size or len(cache)

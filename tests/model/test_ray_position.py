@@ -89,3 +89,22 @@ def test_bad_position_and_repeated_cameras_are_refused():
         ModelConfig(position="learned").validate()
     with pytest.raises(ValueError, match="repeat"):
         ModelConfig(cameras=("front", "front")).validate()
+
+
+def test_a_run_reads_the_cameras_it_is_told_and_its_checkpoint_predicts_from_them(labelled8, tmp_path):
+    from php_cli.label.reader import LabelledDataset
+    from php_cli.model.inference import Predictor
+    from php_cli.train.loop import TrainConfig, train
+
+    cfg = TrainConfig(preset="tiny", steps=2, batch_size=4, seed=0, device="cpu", cameras=["back", "front"])
+    summary = train([labelled8], tmp_path / "run", preset("tiny", position="sine+ray"), cfg, progress=False, limit=4)
+    predictor = Predictor.load(summary["last"])
+    assert predictor.camera_names == ("back", "front")
+    assert predictor.camera_rig is not None and predictor.model.encoder.rays.shape[0] == 2
+    # The rays are those of the dataset's back and front cameras (tiny: 64 px, a 2 x 2 grid of cells,
+    # each within 45 degrees of the axis): the back camera's all look along -x, the front's along +x.
+    rays = predictor.model.encoder.rays
+    assert rays.shape[1] == 4 and bool((rays[0, :, 0] < 0).all()) and bool((rays[1, :, 0] > 0).all())
+    frame = LabelledDataset(labelled8).frame(0)
+    pred = predictor.predict({k: frame["images"][k] for k in ("front", "back")}, frame["target_point"])
+    assert pred.points.shape[-1] == 2
