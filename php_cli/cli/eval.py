@@ -29,6 +29,7 @@ from php_cli.drive.agents import AGENT_KINDS
 from php_cli.evaluate import closed_loop as cl
 from php_cli.evaluate.scoring import COUNTED_KINDS, summarise
 from php_cli.evaluate.suites import SuiteError, load_suite
+from php_cli.model.shipped import default_checkpoint
 
 SUMMARY_KEYS = ("DS", "RC", "IS", "routes", "suite_routes", "complete")
 
@@ -183,15 +184,13 @@ def run_open_loop_cli(
     from php_cli.label.reader import LabelledDataset
     from php_cli.model.inference import Predictor
 
-    if not checkpoint:
-        raise BadInput("--open-loop: needs --checkpoint CKPT (or - to read it from stdin)")
     out = Path(output) if output else None
     if out is not None and out.exists() and not out.is_dir():
         raise BadInput(f"-o/--output {out}: exists and is not a folder")
     if out is not None and not _is_empty(out) and not overwrite:
         raise BadInput(f"{out}: not empty; use --overwrite to replace it")
     try:
-        predictor = Predictor.load(_checkpoint_path(checkpoint), device=device)
+        predictor = Predictor.load(_checkpoint_path(default_checkpoint(checkpoint)), device=device)
         if min_score is not None:
             predictor.min_score = min_score
         dataset = LabelledDataset(labelled)
@@ -223,7 +222,9 @@ def run_open_loop_cli(
     help="Who drives: the network (php), the ground-truth double-edge (privileged), the expert (autopilot).  "
     "[required but with --open-loop or --merge]",
 )
-@click.option("--checkpoint", type=str, default=None, help="The php agent's checkpoint (- reads php train's line).")
+@click.option("--checkpoint", type=str, default=None, show_default=False,
+              help="The php agent's (and --open-loop's) checkpoint; - reads php train's line. [default: the "
+              "shipped model, models/php-small.pt]")  # fmt: skip
 @click.option("--suite", type=str, default=None, help="Route suite: short, long, routes42, or a suite JSON file.  "
               "[required but with --open-loop or --merge]")  # fmt: skip
 @output_option(required=False, what="run folder", help=f"The run folder (--open-loop: {OPEN_LOOP_REPORT} goes there).")
@@ -319,12 +320,10 @@ def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, 
         raise BadInput(str(e)) from None
     ckpt_id = None
     if agent_kind == "php":
-        if not checkpoint:
-            raise BadInput("--agent php: needs --checkpoint CKPT (or - to read it from stdin)")
         from php_cli.model.checkpoint import load_checkpoint
 
         try:
-            checkpoint = _checkpoint_path(checkpoint)
+            checkpoint = _checkpoint_path(default_checkpoint(checkpoint))
             load_checkpoint(checkpoint)  # a missing, truncated or foreign file fails here, before anything is written
             ckpt_id = checkpoint_identity(checkpoint)
         except DatasetError as e:

@@ -21,6 +21,7 @@ from php_cli.cli.common import (
 from php_cli.cli.config import config_options, resolve_config
 from php_cli.dataset.format import DatasetError
 from php_cli.export.run import ExportConfig, export_dataset, load_predictor
+from php_cli.model.shipped import default_checkpoint
 
 
 def parse_indexes(option: str, text: str | None) -> list[int] | None:
@@ -49,7 +50,9 @@ def _progress(total: int):
 
 @click.command(name="export")
 @click.argument("dataset", type=str)
-@click.option("--checkpoint", type=str, default=None, help="Checkpoint to predict with (- reads it from stdin).")
+@click.option("--checkpoint", type=str, default=None, show_default=False,
+              help="Checkpoint to predict with (- reads it from stdin). [default: the shipped model, "
+              "models/php-small.pt]")  # fmt: skip
 @click.option("--ground-truth", is_flag=True, help="Export the labels of a labelled dataset instead (no model).")
 @output_option(what="output folder, or - for JSON lines on stdout")
 @click.option("--episodes", metavar="LIST", default=None, help="Episode indexes, e.g. 0,2,5..7  [default: all]")
@@ -90,8 +93,8 @@ def export(
     cfg = resolve_config(ExportConfig, params, click.get_current_context())
     check_device(cfg.device)
     episode_list, frame_list = parse_indexes("--episodes", episodes), parse_indexes("--frames", frames)
-    if ground_truth == (checkpoint is not None):
-        raise BadInput("give --checkpoint CKPT to export predictions, or --ground-truth for the labels (not both)")
+    if ground_truth and checkpoint is not None:
+        raise BadInput("--ground-truth and --checkpoint: the labels or a network's predictions, not both")
     if dataset == "-" and checkpoint == "-":
         raise BadInput("DATASET and --checkpoint: only one of them can be - (stdin holds one line to read)")
     stream = output == "-"
@@ -103,7 +106,8 @@ def export(
     with echo_warnings():
         try:
             predictor = None
-            if checkpoint is not None:
+            if not ground_truth:
+                checkpoint = default_checkpoint(checkpoint)
                 path = (
                     names_from_stdin("best", "a checkpoint path", "php train")[0] if checkpoint == "-" else checkpoint
                 )

@@ -34,8 +34,7 @@ def default_checkpoint(checkpoint: str | None) -> str:
         return checkpoint
     path = shipped_path()
     if not path.is_file():
-        raise CheckpointError(path, "no --checkpoint given and the shipped model is not there (a checkout without "
-                              "models/? give --checkpoint CKPT)")  # fmt: skip
+        raise CheckpointError(path, "no --checkpoint given and the shipped model is not there; give --checkpoint CKPT")
     return str(path)
 
 

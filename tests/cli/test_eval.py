@@ -128,7 +128,10 @@ def one_line_error(result, *parts: str) -> None:
         assert part in result.stderr
 
 
-def test_bad_input_is_one_line_and_writes_nothing(suite, tmp_path):
+def test_bad_input_is_one_line_and_writes_nothing(suite, tmp_path, monkeypatch):
+    from php_cli.model import shipped
+
+    monkeypatch.setattr(shipped, "shipped_path", lambda: tmp_path / "models" / "php-small.pt")  # a checkout without it
     out = tmp_path / "out"
     cases = [
         (["--agent", "autopilot", "--suite", "medium"], "medium: no such suite file"),
@@ -137,7 +140,7 @@ def test_bad_input_is_one_line_and_writes_nothing(suite, tmp_path):
          "lane 1000000 does not exist"),
         (["--agent", "autopilot", "--suite", bad_suite(tmp_path, lambda d: d["routes"][0].update(town="nowhere"), "c")],
          "unknown town 'nowhere'"),
-        (["--agent", "php", "--suite", suite], "--agent php: needs --checkpoint"),
+        (["--agent", "php", "--suite", suite], "no --checkpoint given and the shipped model is not there"),
         (["--agent", "php", "--checkpoint", tmp_path / "none.pt", "--suite", suite], "none.pt"),
         (["--agent", "flying", "--suite", suite], "--agent: unknown agent 'flying'"),
         (["--suite", suite], "--agent: missing"),
@@ -185,8 +188,11 @@ def test_merge_refuses_runs_of_different_suites(whole, tmp_path):
     one_line_error(run("--merge", whole), "-o/--output")
 
 
-def test_open_loop_needs_a_checkpoint(tmp_path):
-    one_line_error(run("--open-loop", tmp_path), "--open-loop: needs --checkpoint")
+def test_open_loop_without_a_checkpoint_takes_the_shipped_model_and_says_when_it_is_missing(tmp_path, monkeypatch):
+    from php_cli.model import shipped
+
+    monkeypatch.setattr(shipped, "shipped_path", lambda: tmp_path / "models" / "php-small.pt")
+    one_line_error(run("--open-loop", tmp_path), "no --checkpoint given and the shipped model is not there")
 
 
 def test_min_score_reaches_the_php_agents_predictor(tmp_path):

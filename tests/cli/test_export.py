@@ -67,6 +67,17 @@ def test_ground_truth_to_stdout_is_json_lines_only(labelled):
     assert len(lines) == 4 and [json.loads(s)["frame"]["frame_index"] for s in lines] == [0, 1, 2, 3]
 
 
+def test_without_checkpoint_the_shipped_model_predicts(labelled, checkpoint, tmp_path, monkeypatch):
+    from php_cli.model import shipped
+
+    monkeypatch.setattr(shipped, "shipped_path", lambda: checkpoint)
+    result = run(labelled, "-o", "-", "--episodes", "1")
+    assert result.exit_code == 0, result.output
+    docs = [json.loads(line) for line in result.stdout.splitlines()]
+    assert len(docs) == 4 and {d["frame"]["checkpoint"] for d in docs} == {str(checkpoint)}
+    assert all(d["trajectory"] is not None for d in docs)  # predictions, through the interpreter
+
+
 def test_predictions_with_a_real_checkpoint_from_stdin(labelled, checkpoint, tmp_path):
     out = tmp_path / "out"
     line = json.dumps({"run": str(checkpoint.parent), "best": str(checkpoint), "last": "x"})
@@ -101,7 +112,10 @@ def test_shell_pipe_into_head_prints_one_line(labelled):
     }
 
 
-def test_bad_input_is_one_error_line_and_writes_nothing(raw, labelled, checkpoint, tmp_path):
+def test_bad_input_is_one_error_line_and_writes_nothing(raw, labelled, checkpoint, tmp_path, monkeypatch):
+    from php_cli.model import shipped
+
+    monkeypatch.setattr(shipped, "shipped_path", lambda: tmp_path / "models" / "php-small.pt")  # a checkout without it
     out = tmp_path / "out"
     cases = [
         ([raw, "--ground-truth", "-o", out], f"{raw}: is a raw dataset; the ground truth needs a labelled one (php label)"),
@@ -109,7 +123,8 @@ def test_bad_input_is_one_error_line_and_writes_nothing(raw, labelled, checkpoin
         ([labelled, "--ground-truth", "--frames", "0,9", "-o", out], f"{labelled}: episode 0 has 3 frames (0..2), not frame 9"),
         ([labelled, "--checkpoint", tmp_path / "no.pt", "-o", out], f"{tmp_path / 'no.pt'}: no such checkpoint file"),
         ([labelled, "--ground-truth", "--episodes", "x", "-o", out], "--episodes: 'x' is not a list of indexes >= 0 like 0,2,5..7"),
-        ([labelled, "-o", out], "give --checkpoint CKPT to export predictions, or --ground-truth for the labels (not both)"),
+        ([labelled, "-o", out], f"{tmp_path / 'models' / 'php-small.pt'}: no --checkpoint given and the shipped model is not there; give --checkpoint CKPT"),
+        ([labelled, "--ground-truth", "--checkpoint", tmp_path / "no.pt", "-o", out], "--ground-truth and --checkpoint: the labels or a network's predictions, not both"),
         ([labelled, "--ground-truth", "--format", "json", "-o", "-"], "-o -: stdout takes --format jsonl; name an output folder for --format json"),
         ([labelled, "--ground-truth", "--png", "-o", "-"], "-o -: --png needs an output folder"),
         ([labelled, "--ground-truth", "--format", "xml", "-o", out], "--format: must be one of json, jsonl, not 'xml'"),
