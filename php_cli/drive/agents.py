@@ -38,6 +38,7 @@ from php_cli.drive.live import GEN_DATA_IMAGE_SIZE, LiveCameras, render_rng
 from php_cli.drive.mpc import MPC, MPCConfig
 from php_cli.label.config import LabelConfig
 from php_cli.label.double_edge import DoubleEdgeLabel, label_scene
+from php_cli.model.layout import rig_for
 from php_cli.sensors.camera import CameraRig
 from php_cli.sensors.weather import get_weather
 from php_cli.world import geometry as geo
@@ -221,15 +222,10 @@ class PhpAgent(PlanningAgent):
 
 
 def live_rig(predictor) -> CameraRig:
-    """The rig the php agent renders: the checkpoint's (its training dataset's), else gen-data's default.
-
-    Raises ``ValueError`` when the rig lacks a camera the network reads.
-    """
+    """The rig the php agent renders: the network's cameras of the checkpoint's rig (its training
+    dataset's), else of gen-data's default; a ``LayoutError`` (a ValueError) when it lacks one."""
     rig = predictor.camera_rig or CameraRig.default(width=GEN_DATA_IMAGE_SIZE[0], height=GEN_DATA_IMAGE_SIZE[1])
-    missing = [c for c in predictor.camera_names if c not in rig.names]
-    if missing:
-        raise ValueError(f"the camera rig has no camera(s) {', '.join(missing)} that the checkpoint reads")
-    return CameraRig(tuple(rig[name] for name in predictor.camera_names))
+    return rig_for(getattr(predictor, "path", None) or "the network", predictor.camera_names, rig)
 
 
 def make_agent(

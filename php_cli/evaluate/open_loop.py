@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from php_cli.dataset.format import DatasetError
+from php_cli.model.layout import check_predictor
 from php_cli.model.prediction import SIGNAL_NAMES, Prediction
 from php_cli.progress import progress_bar
 
@@ -489,26 +490,6 @@ def stack_predictions(predictions: Sequence[Prediction]) -> dict[str, np.ndarray
 # -- running a predictor -------------------------------------------------------------------
 
 
-def _check_compatible(predictor: Any, dataset: Any) -> None:
-    """The predictor's label layout and cameras must be the dataset's; else a DatasetError naming it."""
-    mine, theirs = dataset.config, predictor.label_config
-    where = f"the checkpoint {predictor.path}" if getattr(predictor, "path", None) else "the model"
-    diff = [
-        f"{name} {a} ({where} has {b})"
-        for name, a, b in (
-            ("N_d", mine.nd, theirs.nd),
-            ("N_p", mine.np, theirs.np),
-            ("BEV range", tuple(map(float, mine.bev_range)), tuple(map(float, theirs.bev_range))),
-        )
-        if a != b
-    ]
-    if diff:
-        raise DatasetError(dataset.root, f"labels have {', '.join(diff)}")
-    missing = [n for n in predictor.camera_names if n not in dataset.camera_names]
-    if missing:
-        raise DatasetError(dataset.root, f"has no {', '.join(missing)} camera images, which {where} needs")
-
-
 def _frame_indices(n: int, frames: int | Sequence[int] | None, root: Any) -> np.ndarray:
     if n == 0:
         raise DatasetError(root, "has no frames to evaluate")
@@ -543,11 +524,12 @@ def run_open_loop(
     :param progress: a tqdm bar on stderr
     :param config: metric settings; by default :class:`OpenLoopConfig` with the predictor's ``min_score``
     :return: :meth:`OpenLoopMetrics.compute`'s figures plus ``dataset`` and ``checkpoint``
-    :raises DatasetError: the dataset is empty, or its N_d, N_p, BEV range or cameras are not the predictor's
+    :raises DatasetError: the dataset is empty; a :class:`~php_cli.model.layout.LayoutError` when the
+        predictor does not fit it (N_d, N_p, BEV range, a camera it reads)
     """
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-    _check_compatible(predictor, dataset)
+    check_predictor(predictor, dataset.root, dataset.config, dataset.camera_names)
     indices = _frame_indices(len(dataset), frames, dataset.root)
     metrics = OpenLoopMetrics(config or OpenLoopConfig(min_score=float(predictor.min_score)))
     with progress_bar(len(indices), "open loop", "frame", enabled=progress) as bar:

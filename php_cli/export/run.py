@@ -7,10 +7,11 @@ the interpreter on each (``php_cli.drive.interpreter.interpret``: Path, Speed, S
 writes one format 1.1 document per frame (:mod:`.json_export`): ``OUT/<frame>.json``
 files (``format="json"``), or ``OUT/frames.jsonl`` (``"jsonl"``), or JSONL lines to a
 stream (``out=None``); with ``png`` also ``OUT/<frame>.png`` (:mod:`.figure`), where
-``<frame>`` is ``episode-EEEEE-frame-FFFFF``. A predictor whose N_d / N_p or camera set
-differ from the dataset's is refused before anything is read. The folder is built as a
-hidden sibling of OUT (``.OUT.tmp-PID``) and renamed into place at the end, so OUT is never
-half-written; the next export to OUT removes the sibling a killed export left.
+``<frame>`` is ``episode-EEEEE-frame-FFFFF``. A predictor that does not fit the dataset
+(:func:`php_cli.model.layout.check_fits`) is refused before anything is read. The folder
+is built as a hidden sibling of OUT (``.OUT.tmp-PID``) and renamed into place at the end,
+so OUT is never half-written; the next export to OUT removes the sibling a killed export
+left.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from php_cli.export.json_export import frame_document, ground_truth_object
 from php_cli.export.source import ExportSource, FrameBatch
 from php_cli.label.config import LabelConfig
 from php_cli.label.double_edge import DoubleEdgeLabel
+from php_cli.model.layout import check_predictor
 from php_cli.model.prediction import Prediction
 from php_cli.sensors.camera import CameraRig
 
@@ -56,8 +58,6 @@ class PredictorLike(Protocol):
     def predict_batch(
         self, images: Mapping[str, np.ndarray], target_point: np.ndarray, ego_speed: np.ndarray
     ) -> list[Prediction]: ...
-
-    def check_compatible(self, label_config: LabelConfig, camera_names: Sequence[str], where: str) -> None: ...
 
 
 @dataclass
@@ -92,17 +92,6 @@ def load_predictor(path: str | os.PathLike, device: str = "auto") -> PredictorLi
     from php_cli.model.inference import Predictor
 
     return Predictor.load(path, device=device)
-
-
-def check_compatible(predictor: PredictorLike, source: ExportSource) -> None:
-    """Refuse a predictor whose N_d / N_p, BEV range or cameras differ from the dataset's (CheckpointError)."""
-    predictor.check_compatible(source.config or predictor.label_config, source.camera_names, str(source.root))
-    extra = [name for name in source.camera_names if name not in predictor.camera_names]
-    if extra:
-        raise ExportError(
-            Path(str(predictor.path)),
-            f"reads cameras {', '.join(predictor.camera_names)}, but {source.root} also has {', '.join(extra)}",
-        )
 
 
 def check_output(out: Path, roots: Sequence[Path], overwrite: bool) -> None:
@@ -304,7 +293,7 @@ def export_dataset(
         if predictor is None and source.labelled is None:
             raise ExportError(source.root, "is a raw dataset; the ground truth needs a labelled one (php label)")
         if predictor is not None:
-            check_compatible(predictor, source)
+            check_predictor(predictor, source.root, source.config, source.camera_names)
         selection = source.select(episodes, frames)
         fmt = cfg.format or ("jsonl" if out is None else "json")
         if out is None and (fmt != "jsonl" or cfg.png):

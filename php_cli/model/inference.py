@@ -134,19 +134,3 @@ class Predictor:
         """One frame: camera name -> (H, W, 3) uint8 RGB, target (2,) [m], speed [m/s]."""
         batch = {name: np.asarray(im)[None] for name, im in images.items()}
         return self.predict_batch(batch, np.asarray(target_point, np.float32)[None], np.array([ego_speed]))[0]
-
-    def check_compatible(
-        self, label_config: LabelConfig, camera_names: list[str] | tuple[str, ...], where: str
-    ) -> None:
-        """Raise CheckpointError when a dataset's N_d / N_p / BEV range or cameras differ from the network's."""
-        cfg = self.config
-        problems = []
-        if (label_config.nd, label_config.np) != (cfg.nd, cfg.np):
-            problems.append(f"N_d x N_p {label_config.nd}x{label_config.np} vs the checkpoint's {cfg.nd}x{cfg.np}")
-        if tuple(float(v) for v in label_config.bev_range) != tuple(float(v) for v in cfg.bev_range):
-            problems.append(f"BEV range {list(label_config.bev_range)} vs the checkpoint's {list(cfg.bev_range)}")
-        missing = [c for c in cfg.cameras if c not in camera_names]
-        if missing:
-            problems.append(f"no camera(s) {', '.join(missing)} that the checkpoint reads")
-        if problems:
-            raise CheckpointError(self.path or "checkpoint", f"does not fit {where}: " + "; ".join(problems))

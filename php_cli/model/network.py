@@ -23,6 +23,7 @@ from php_cli.model.config import ModelConfig
 from php_cli.model.decoder import DoubleEdgeDecoder
 from php_cli.model.encoder import ImageEncoder, feature_grid, ray_features
 from php_cli.model.hef import HEF
+from php_cli.model.layout import rig_for
 from php_cli.model.tgp import TGP
 from php_cli.sensors.camera import CameraRig
 
@@ -38,11 +39,7 @@ def _branch(dim: int) -> nn.Sequential:
 
 def network_rig(cameras: tuple[str, ...], rig: CameraRig | None) -> CameraRig:
     """The cameras ``cameras`` of ``rig`` (else of gen-data's default rig, focus camera included), in that order."""
-    rig = rig or CameraRig.default(focus=True)
-    missing = [c for c in cameras if c not in rig.names]
-    if missing:
-        raise ValueError(f"the camera rig has no camera(s) {', '.join(missing)} that the network reads")
-    return CameraRig(tuple(rig[name] for name in cameras))
+    return rig_for("the network", cameras, rig or CameraRig.default(focus=True))
 
 
 class PHPNet(nn.Module):

@@ -25,6 +25,7 @@ from php_cli.dataset.format import DatasetError
 from php_cli.label.config import LabelConfig
 from php_cli.label.reader import LabelledDataset
 from php_cli.model.inputs import prepare_views
+from php_cli.model.layout import check_fits
 from php_cli.progress import progress_bar
 
 LABEL_TENSORS = ("points", "valid", "int", "dir", "occ", "plan", "speed", "signal", "target_point")
@@ -57,7 +58,7 @@ def _fingerprint(ds: LabelledDataset) -> str:
 
 
 def open_datasets(paths: Sequence[str | os.PathLike]) -> list[LabelledDataset]:
-    """Open labelled datasets that agree on N_d, N_p and the BEV range, and are not empty."""
+    """Open labelled datasets that are not empty (whether a network fits each: ``model.layout``)."""
     if not paths:
         raise DatasetError("-", "no training dataset given")
     out: list[LabelledDataset] = []
@@ -72,16 +73,6 @@ def open_datasets(paths: Sequence[str | os.PathLike]) -> list[LabelledDataset]:
         ds = LabelledDataset(path)
         if len(ds) == 0:
             raise DatasetError(ds.root, "has no frames")
-        if out:
-            a, b = out[0].config, ds.config
-            if (a.nd, a.np, tuple(a.bev_range)) != (b.nd, b.np, tuple(b.bev_range)):
-                raise DatasetError(
-                    ds.root,
-                    f"labels N_d={b.nd}, N_p={b.np}, BEV range {list(b.bev_range)}, but {out[0].root} has "
-                    f"N_d={a.nd}, N_p={a.np}, BEV range {list(a.bev_range)}",
-                )
-            if ds.camera_names != out[0].camera_names:
-                raise DatasetError(ds.root, f"has cameras {ds.camera_names}, {out[0].root} has {out[0].camera_names}")
         out.append(ds)
     return out
 
@@ -106,11 +97,7 @@ def load_frames(
     sources, at = [], 0
     bar = progress_bar(total, "decode", "frame", enabled=progress, leave=False)
     for ds in datasets:
-        missing = [c for c in cameras if c not in ds.camera_names]
-        if missing:
-            raise DatasetError(
-                ds.raw.root, f"has no camera(s) {', '.join(missing)} (it has {', '.join(ds.camera_names)})"
-            )
+        check_fits("the network", None, cameras, ds.root, None, ds.camera_names)
         n = min(len(ds), total - at)
         for start in range(0, n, chunk):
             idx = np.arange(start, min(start + chunk, n))

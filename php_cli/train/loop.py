@@ -43,6 +43,7 @@ from php_cli.label.config import LabelConfig
 from php_cli.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from php_cli.model.config import PRESETS, ModelConfig
 from php_cli.model.inference import outputs_to_numpy, resolve_device
+from php_cli.model.layout import check_fits
 from php_cli.model.loss import TERMS, PHPLoss
 from php_cli.model.network import PHPNet
 from php_cli.train.data import FrameCache, load_frames, open_datasets, sample_weights
@@ -343,25 +344,16 @@ def train(
     train_sets = open_datasets(datasets)
     label_cfg: LabelConfig = train_sets[0].config
     cameras = tuple(cfg.cameras) or tuple(train_sets[0].camera_names)
-    if resumed is not None or start is not None:
-        source = out / "last.pt" if resumed is not None else Path(cfg.init)
-        if (model_cfg.nd, model_cfg.np, tuple(model_cfg.bev_range)) != (
-            label_cfg.nd, label_cfg.np, tuple(label_cfg.bev_range)
-        ):  # fmt: skip
-            raise CheckpointError(
-                source,
-                f"has N_d x N_p {model_cfg.nd}x{model_cfg.np} over BEV {list(model_cfg.bev_range)}, the datasets "
-                f"label {label_cfg.nd}x{label_cfg.np} over {list(label_cfg.bev_range)}",
-            )
+    if resumed is not None or start is not None:  # the checkpoint's network, which every dataset must fit
+        network: str | Path = out / "last.pt" if resumed is not None else Path(cfg.init)
     else:
         model_cfg = replace(
             model_cfg, nd=label_cfg.nd, np=label_cfg.np, bev_range=tuple(label_cfg.bev_range), cameras=cameras
         ).validate()
+        network = f"the network for {train_sets[0].root}"
     val_sets = open_datasets([val]) if val else []
-    if val_sets:
-        v = val_sets[0].config
-        if (v.nd, v.np, tuple(v.bev_range)) != (label_cfg.nd, label_cfg.np, tuple(label_cfg.bev_range)):
-            raise DatasetError(val_sets[0].root, "labels other N_d / N_p / BEV range than the training datasets")
+    for ds in (*train_sets, *val_sets):
+        check_fits(network, model_cfg, model_cfg.cameras, ds.root, ds.config, ds.camera_names)
 
     device = resolve_device(cfg.device)
     if device.type == "cuda" and world > 1:

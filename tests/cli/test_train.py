@@ -75,7 +75,10 @@ def test_a_raw_dataset_is_refused(data, tmp_path):
 
 def test_datasets_with_other_double_edge_sizes_are_refused(data, tmp_path):
     out = tmp_path / "run"
-    one_line_error(run(data / "lab", data / "lab10", "-o", out, *TINY), "N_d=10", "N_p=10")
+    fit = f"does not fit {data / 'lab10'}: N_d x N_p 10x10 vs the network's 30x20"
+    one_line_error(run(data / "lab", data / "lab10", "-o", out, *TINY), f"the network for {data / 'lab'}: {fit}")
+    one_line_error(run(data / "lab", "--val", data / "lab10", "-o", out, *TINY), fit)  # the validation set too
+    one_line_error(run(data / "lab", "-o", out, *TINY, "--set", "cameras=front,top"), "no camera(s) top, which")
     assert not out.exists()
 
 

@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from php_cli.dataset.format import DatasetError
 from php_cli.evaluate.open_loop import (
     OpenLoopConfig,
     OpenLoopMetrics,
@@ -29,6 +28,7 @@ from php_cli.evaluate.open_loop import (
 from php_cli.label.config import LabelConfig
 from php_cli.label.double_edge import stack_labels, unstack_label
 from php_cli.label.reader import LabelledDataset
+from php_cli.model.layout import LayoutError
 from php_cli.model.prediction import Prediction
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "label"))
@@ -432,12 +432,16 @@ def test_run_open_loop_on_evenly_spread_frames(labelled):
 
 def test_run_open_loop_refuses_another_label_layout(labelled):
     other = LabelConfig(nd=labelled.config.nd, np=labelled.config.np + 2)
+    n, root = labelled.config.nd, re.escape(str(labelled.root))
     with pytest.raises(
-        DatasetError, match=rf"^{re.escape(str(labelled.root))}: labels have N_p {labelled.config.np} \("
+        LayoutError,
+        match=rf"^fake.pt: does not fit {root}: N_d x N_p {n}x{other.np - 2} vs the network's {n}x{other.np}$",
     ):
         run_open_loop(Oracle(labelled, [], label_config=other), labelled, progress=False)
-    with pytest.raises(DatasetError, match="has no top camera images"):
+    with pytest.raises(LayoutError, match=r"no camera\(s\) top, which the network reads$"):
         run_open_loop(Oracle(labelled, [], cameras=["front", "top"]), labelled, progress=False)
+    r = run_open_loop(Oracle(labelled, range(9), cameras=["back", "front"]), labelled, progress=False)
+    assert r["map"] == 100.0  # a network reading some of the dataset's cameras fits it
 
 
 def test_format_table():

@@ -15,7 +15,7 @@ from php_cli.draw import GAP
 from php_cli.export import json_export, read_double_edges
 from php_cli.export.run import ExportConfig, ExportError, export_dataset
 from php_cli.label.config import LabelConfig
-from php_cli.model.checkpoint import CheckpointError
+from php_cli.model.layout import LayoutError
 from tests.export.helpers import LabelPredictor
 
 
@@ -134,12 +134,18 @@ def test_predictions_of_a_raw_dataset_have_no_ground_truth(raw, label_predictor,
 
 def test_a_checkpoint_of_other_sizes_or_cameras_is_refused(labelled, tmp_path):
     other_sizes = LabelPredictor(labelled, LabelConfig(nd=10, np=10))
-    with pytest.raises(CheckpointError, match=r"best.pt: does not fit .*N_d x N_p 30x20 vs the checkpoint's 10x10"):
+    with pytest.raises(LayoutError, match=r"best.pt: does not fit .*N_d x N_p 30x20 vs the network's 10x10"):
         export_dataset(labelled, tmp_path / "out", predictor=other_sizes)
-    front_only = LabelPredictor(labelled, LabelConfig(), cameras=("front",))
-    with pytest.raises(ExportError, match=r"best.pt: reads cameras front, but .* also has left, right, back"):
-        export_dataset(labelled, tmp_path / "out", predictor=front_only)
+    top = LabelPredictor(labelled, LabelConfig(), cameras=("front", "top"))
+    with pytest.raises(LayoutError, match=r"best.pt: does not fit .*: no camera\(s\) top, which the network reads"):
+        export_dataset(labelled, tmp_path / "out", predictor=top)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_checkpoint_reading_some_of_the_cameras_exports(labelled, tmp_path):
+    front_only = LabelPredictor(labelled, LabelConfig(), cameras=("front",))  # a dataset may have more cameras
+    export_dataset(labelled, tmp_path / "out", predictor=front_only)
+    assert len(read_double_edges(tmp_path / "out")) == len(front_only.by_input)
 
 
 def test_output_inside_the_dataset_is_refused(labelled):
