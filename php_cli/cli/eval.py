@@ -190,9 +190,7 @@ def run_open_loop_cli(
     if out is not None and not _is_empty(out) and not overwrite:
         raise BadInput(f"{out}: not empty; use --overwrite to replace it")
     try:
-        predictor = Predictor.load(_checkpoint_path(default_checkpoint(checkpoint)), device=device)
-        if min_score is not None:
-            predictor.min_score = min_score
+        predictor = Predictor.load(_checkpoint_path(default_checkpoint(checkpoint)), device=device, min_score=min_score)
         dataset = LabelledDataset(labelled)
         result = run_open_loop(predictor, dataset, frames=frames)
     except DatasetError as e:

@@ -34,8 +34,10 @@ from typing import Any
 import numpy as np
 
 from php_cli.drive.interpreter import InterpreterConfig, Trajectory, interpret
-from php_cli.drive.live import GEN_DATA_IMAGE_SIZE, LiveCameras, render_rng
+from php_cli.drive.live import LiveCameras
 from php_cli.drive.mpc import MPC, MPCConfig
+from php_cli.gen.config import GenConfig
+from php_cli.gen.episode import camera_rig, render_rng
 from php_cli.label.config import LabelConfig
 from php_cli.label.double_edge import DoubleEdgeLabel, label_scene
 from php_cli.model.layout import rig_for
@@ -193,7 +195,9 @@ class PhpAgent(PlanningAgent):
 
     kind = "php"
 
-    def __init__(self, predictor, config: AgentConfig | None = None, jpeg_quality: int | None = 90) -> None:
+    def __init__(
+        self, predictor, config: AgentConfig | None = None, jpeg_quality: int | None = GenConfig.jpeg_quality
+    ) -> None:
         super().__init__(config)
         self.predictor = predictor
         self.rig = live_rig(predictor)
@@ -213,7 +217,7 @@ class PhpAgent(PlanningAgent):
         scene = episode.scene_state()
         images = self.cameras.render(scene)
         t1 = time.perf_counter()
-        pred = self.predictor.predict(images, scene.target_point, float(episode.ego.speed))
+        pred = self.predictor.predict(images, scene.target_point)
         t2 = time.perf_counter()
         self.timings["render"].append(t1 - t0)
         self.timings["model"].append(t2 - t1)
@@ -224,7 +228,7 @@ class PhpAgent(PlanningAgent):
 def live_rig(predictor) -> CameraRig:
     """The rig the php agent renders: the network's cameras of the checkpoint's rig (its training
     dataset's), else of gen-data's default; a ``LayoutError`` (a ValueError) when it lacks one."""
-    rig = predictor.camera_rig or CameraRig.default(width=GEN_DATA_IMAGE_SIZE[0], height=GEN_DATA_IMAGE_SIZE[1])
+    rig = predictor.camera_rig or camera_rig(GenConfig())
     return rig_for(getattr(predictor, "path", None) or "the network", predictor.camera_names, rig)
 
 
@@ -248,7 +252,8 @@ def make_agent(
     :param dlf: late fusion on (Table IV row D) or off (row C)
     :param predictor: a ready Predictor for the php agent instead of a checkpoint (benchmarks, tests)
     :param config: everything else; its ``hz`` and ``dlf`` are replaced by the arguments
-    :param min_score: the php agent's lane existence cut-off in place of the checkpoint's
+    :param min_score: the php agent's lane existence cut-off in place of the checkpoint's, given to
+        the Predictor it loads (not with a ready ``predictor``, whose own it is)
     :param plan_fallback: the interpreter's ``plan_fallback`` (0: off, the paper's interpreter)
     """
     if kind not in AGENT_KINDS:
@@ -267,9 +272,9 @@ def make_agent(
             raise ValueError("the php agent needs a checkpoint")
         from php_cli.model.inference import Predictor  # torch only for the agent that needs it
 
-        predictor = Predictor.load(checkpoint, device=device)
-    if min_score is not None:
-        predictor.min_score = float(min_score)
+        predictor = Predictor.load(checkpoint, device=device, min_score=min_score)
+    elif min_score is not None:
+        raise ValueError("min_score goes to the Predictor a ready predictor was built as (Predictor(..., min_score=))")
     return PhpAgent(predictor, cfg)
 
 

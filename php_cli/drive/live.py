@@ -1,41 +1,34 @@
-"""The php agent's cameras: the four views rendered live from the episode's scene, as ``php gen-data`` does.
+"""The php agent's cameras: the views rendered live from the episode's scene, as ``php gen-data`` does.
 
 Same renderer (:func:`~php_cli.sensors.render.render_views`) with the checkpoint's camera
 rig, the route's weather and the default :class:`~php_cli.sensors.config.RenderConfig`,
-OpenCV on one thread, a render generator seeded per episode as gen-data seeds it
-(``(seed, crc32(town), 1)``), and the same JPEG round trip at gen-data's default quality,
-so the network sees in closed loop what it saw in training.
+OpenCV on one thread, gen-data's render generator of the episode
+(:func:`php_cli.gen.episode.render_rng`) and its JPEG round trip
+(:func:`php_cli.gen.episode.encode_view`) at gen-data's default quality
+(``GenConfig.jpeg_quality``), so the network sees in closed loop what it saw in training:
+the rules are imported from gen-data, not copied.
 """
 
 from __future__ import annotations
 
-import zlib
-
 import cv2
 import numpy as np
 
+from php_cli.gen.config import GenConfig
+from php_cli.gen.episode import encode_view, render_rng
 from php_cli.sensors.camera import CameraRig
 from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.render import opencv_threads, render_views
 from php_cli.sensors.weather import Weather
 from php_cli.world.scene import SceneState
 
-GEN_DATA_IMAGE_SIZE = (224, 224)  # gen-data's default camera image (width, height) [px]
-GEN_DATA_JPEG_QUALITY = 90  # gen-data's default JPEG quality
-RENDER_STREAM = 1  # gen-data's tag of the render generator of an episode
-
-
-def render_rng(town: str, seed: int) -> np.random.Generator:
-    """The render generator gen-data gives the episode ``(town, seed)``."""
-    return np.random.default_rng([int(seed), zlib.crc32(town.encode()), RENDER_STREAM])
+__all__ = ["LiveCameras", "jpeg_round_trip", "render_rng"]
 
 
 def jpeg_round_trip(image: np.ndarray, quality: int) -> np.ndarray:
-    """``image`` (H, W, 3) uint8 RGB encoded as JPEG and decoded again, as a dataset stores and reads it."""
-    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
-    if not ok:
-        raise RuntimeError("cannot encode a camera view as JPEG")
-    return cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    """``image`` (H, W, 3) uint8 RGB encoded as gen-data stores it and decoded again, as a dataset reads it."""
+    data = np.frombuffer(encode_view(image, "jpg", quality), np.uint8)
+    return cv2.cvtColor(cv2.imdecode(data, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
 
 
 class LiveCameras:
@@ -46,7 +39,7 @@ class LiveCameras:
         rig: CameraRig,
         weather: Weather,
         rng: np.random.Generator,
-        jpeg_quality: int | None = GEN_DATA_JPEG_QUALITY,
+        jpeg_quality: int | None = GenConfig.jpeg_quality,
         render: RenderConfig | None = None,
     ) -> None:
         self.rig = rig

@@ -33,8 +33,9 @@ import numpy as np
 
 from php_cli.dataset.format import DatasetError
 from php_cli.model.layout import check_predictor
-from php_cli.model.prediction import SIGNAL_NAMES, Prediction
+from php_cli.model.prediction import Prediction
 from php_cli.progress import progress_bar
+from php_cli.world.scene import SIGNAL_NAMES
 
 PRED_KEYS = ("points", "score", "int_prob", "dir_prob", "occ_prob", "plan_prob", "speed", "signal_prob")
 GT_KEYS = ("points", "valid", "int", "dir", "occ", "plan", "speed", "signal")
@@ -536,9 +537,9 @@ def run_open_loop(
         for start in range(0, len(indices), batch_size):
             batch = dataset.batch(indices[start : start + batch_size])
             images = {name: batch["images"][name] for name in predictor.camera_names}
-            predictions = predictor.predict_batch(images, batch["target_point"], batch["ego_speed"])
+            predictions = predictor.predict_batch(images, batch["target_point"])
             metrics.update(stack_predictions(predictions), batch["label"])
-            bar.update(len(batch["ego_speed"]))
+            bar.update(len(predictions))
     result = metrics.compute()
     result["dataset"] = str(dataset.root)
     result["checkpoint"] = str(predictor.path) if getattr(predictor, "path", None) else None
@@ -573,8 +574,8 @@ def format_table(result: Mapping[str, Any]) -> str:
         return f"{label:<28}" + "".join(_num(d[k]) for k in ("precision", "recall", "f1"))
 
     lines.append(prf_row(f"  detected (>= {cfg['min_score']:g}, {cfg['match_threshold']:g} m)", result["lane"]))
-    if result.get("operating_points"):
-        best = max(result["operating_points"], key=lambda p: (p["f1"] or 0.0, p["min_score"]))
+    if result.get("best_min_score") is not None:
+        best = next(p for p in result["operating_points"] if p["min_score"] == result["best_min_score"])
         lines.append(prf_row(f"  best F1 (>= {best['min_score']:g}, AP match)", best))
     for name, label in (("int", "int"), ("dir", "dir"), ("occ", "occ (occupied points)"), ("plan", "plan (points)")):
         lines.append(prf_row(f"  {label}", result["attributes"][name]))

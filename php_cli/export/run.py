@@ -55,9 +55,7 @@ class PredictorLike(Protocol):
     min_score: float
     path: Any
 
-    def predict_batch(
-        self, images: Mapping[str, np.ndarray], target_point: np.ndarray, ego_speed: np.ndarray
-    ) -> list[Prediction]: ...
+    def predict_batch(self, images: Mapping[str, np.ndarray], target_point: np.ndarray) -> list[Prediction]: ...
 
 
 @dataclass
@@ -171,7 +169,7 @@ def _frames(
             preds = None
             if predictor is not None:
                 images = {name: batch.images[name] for name in predictor.camera_names}
-                preds = predictor.predict_batch(images, batch.target_point, batch.ego_speed)
+                preds = predictor.predict_batch(images, batch.target_point)
             for j, meta in enumerate(batch.meta):
                 speed = float(batch.ego_speed[j])
                 truth = batch.labels[j] if batch.labels is not None else None

@@ -91,8 +91,30 @@ class _Recording:
     controls: list[tuple[float, float]] = field(default_factory=list)
 
 
-def _stream(unit: WorkUnit, tag: int) -> np.random.Generator:
-    return np.random.default_rng([unit.seed, zlib.crc32(unit.town.encode()), tag])
+RENDER_STREAM, SENSOR_STREAM, NOISE_STREAM = 1, 2, 3  # the tags of an episode's generators
+
+
+def episode_rng(town: str, seed: int, tag: int) -> np.random.Generator:
+    """The generator ``tag`` (``RENDER_STREAM``, ...) of the episode ``(town, seed)``."""
+    return np.random.default_rng([int(seed), zlib.crc32(town.encode()), tag])
+
+
+def render_rng(town: str, seed: int) -> np.random.Generator:
+    """The render generator of the episode ``(town, seed)``: gen-data's, and the php agent's live cameras'."""
+    return episode_rng(town, seed, RENDER_STREAM)
+
+
+def encode_view(view: np.ndarray, image_format: str, jpeg_quality: int) -> bytes:
+    """A camera view (H, W, 3) uint8 RGB as a dataset stores it: ``jpg`` at ``jpeg_quality`` or ``png``."""
+    ext, params = (
+        (".jpg", [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
+        if image_format == "jpg"
+        else (".png", [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    )
+    ok, buf = cv2.imencode(ext, cv2.cvtColor(view, cv2.COLOR_RGB2BGR), params)
+    if not ok:
+        raise RuntimeError(f"cannot encode a camera view as {image_format}")
+    return buf.tobytes()
 
 
 def generate_episode(unit: WorkUnit, cfg: GenConfig) -> EpisodeResult:
@@ -113,7 +135,7 @@ def generate_episode(unit: WorkUnit, cfg: GenConfig) -> EpisodeResult:
     t0 = time.perf_counter()
     paths = future_paths(xy, np.array(rec.steps), ep.route_path_ahead(cfg.plan_horizon), cfg.plan_horizon)
     scenes = [replace(s, plan_path=p) for s, p in zip(rec.scenes, paths, strict=True)]
-    sensors = _stream(unit, 2)
+    sensors = episode_rng(unit.town, unit.seed, SENSOR_STREAM)
     accel, yaw_rate = imu_readings(xy, heading, np.array(rec.steps), cfg.dt, sensors, cfg.sensors)
     gps = gps_readings(xy[rec.steps], sensors, cfg.sensors)
     timings["sensors"] += time.perf_counter() - t0
@@ -157,7 +179,7 @@ def _simulate(
     heading = [float(ep.ego.heading)]
     odometer = [0.0]  # arc length driven up to each step [m]
 
-    noise = SteeringNoise(cfg.noise, _stream(unit, 3), cfg.dt)
+    noise = SteeringNoise(cfg.noise, episode_rng(unit.town, unit.seed, NOISE_STREAM), cfg.dt)
 
     def advance() -> float:
         t0 = time.perf_counter()
@@ -220,12 +242,7 @@ def render_and_encode(
     """Each camera's images of ``scenes``, encoded as ``cfg.image_format``."""
     rig = camera_rig(cfg)
     weather = get_weather(unit.weather)
-    rng = _stream(unit, 1)
-    ext, params = (
-        (".jpg", [cv2.IMWRITE_JPEG_QUALITY, cfg.jpeg_quality])
-        if cfg.image_format == "jpg"
-        else (".png", [cv2.IMWRITE_PNG_COMPRESSION, 3])
-    )
+    rng = render_rng(unit.town, unit.seed)
     out: dict[str, list[bytes]] = {name: [] for name in rig.names}
     with opencv_threads(1):  # faster for views this small, and fair to the other worker processes
         for k, scene in enumerate(scenes):
@@ -237,10 +254,7 @@ def render_and_encode(
                 # lanes' shapes, ground cells): kept apart so benchmarks can show it.
                 timings["render_first"] += t1 - t0
             for name in rig.names:
-                ok, buf = cv2.imencode(ext, cv2.cvtColor(views[name], cv2.COLOR_RGB2BGR), params)
-                if not ok:
-                    raise RuntimeError(f"cannot encode the {name} image as {cfg.image_format}")
-                out[name].append(buf.tobytes())
+                out[name].append(encode_view(views[name], cfg.image_format, cfg.jpeg_quality))
             timings["render"] += t1 - t0
             timings["encode"] += time.perf_counter() - t1
     return out

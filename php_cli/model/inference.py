@@ -1,13 +1,13 @@
 """The one inference entry point: a checkpoint in, :class:`Prediction` objects out.
 
 >>> p = Predictor.load("run/best.pt")
->>> pred = p.predict(frame["images"], frame["target_point"], frame["ego_speed"])
+>>> pred = p.predict(frame["images"], frame["target_point"])
 >>> pred.points, pred.score, pred.plan_prob, pred.signal_prob
 
 Images are camera name -> (H, W, 3) uint8 RGB of any size (resized to the network's
-``image_size`` as in training); the target point is (2,) [m] in the ego frame; the ego
-speed [m/s] is passed through for the interpreter (the network does not read it).
-Closed-loop evaluation, open-loop metrics and ``php export`` all call this.
+``image_size`` as in training); the target point is (2,) [m] in the ego frame (the network
+reads no speed; the interpreter takes the ego's from its caller). Closed-loop evaluation,
+open-loop metrics and ``php export`` all call this.
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
@@ -63,8 +62,9 @@ class Predictor:
         camera_rig: CameraRig | None = None,
         path: Path | None = None,
         device: str | torch.device = "cpu",
-        state: dict[str, Any] | None = None,
+        min_score: float | None = None,
     ) -> None:
+        """``min_score``: the lane existence cut-off of the predictions; None: the network's ``min_score``."""
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
         self.config: ModelConfig = model.cfg
@@ -72,13 +72,13 @@ class Predictor:
         self.camera_rig = camera_rig
         self.camera_names: tuple[str, ...] = tuple(self.config.cameras)
         self.image_size: tuple[int, int] = tuple(self.config.image_size)  # type: ignore[assignment]
-        self.min_score = float(self.config.min_score)
+        self.min_score = float(self.config.min_score if min_score is None else min_score)
         self.path = path
-        self.state = state or {}
 
     @staticmethod
-    def load(path: str | os.PathLike, device: str = "cpu") -> Predictor:
-        """The checkpoint's network, ready to predict. Raises :class:`CheckpointError` on a bad file."""
+    def load(path: str | os.PathLike, device: str = "cpu", min_score: float | None = None) -> Predictor:
+        """The checkpoint's network, ready to predict (``min_score``: see :class:`Predictor`).
+        Raises :class:`CheckpointError` on a bad file."""
         path = Path(path)
         state = load_checkpoint(path)
         try:
@@ -89,7 +89,7 @@ class Predictor:
             model.load_state_dict(state["model"])
         except (TypeError, ValueError, KeyError, RuntimeError) as e:
             raise CheckpointError(path, f"does not describe a network this version builds ({e})") from e
-        return Predictor(model, label_config, rig, path, resolve_device(device), state)
+        return Predictor(model, label_config, rig, path, resolve_device(device), min_score)
 
     @staticmethod
     def untrained(
@@ -108,10 +108,8 @@ class Predictor:
         target = torch.as_tensor(np.asarray(target_point, np.float32).reshape(-1, 2), device=self.device)
         return outputs_to_numpy(self.model(views, target))
 
-    def predict_batch(
-        self, images: Mapping[str, np.ndarray], target_point: np.ndarray, ego_speed: np.ndarray | None = None
-    ) -> list[Prediction]:
-        """Camera name -> (B, H, W, 3) uint8, target (B, 2) [m], speed (B,) [m/s] -> B predictions."""
+    def predict_batch(self, images: Mapping[str, np.ndarray], target_point: np.ndarray) -> list[Prediction]:
+        """Camera name -> (B, H, W, 3) uint8, target (B, 2) [m] -> B predictions."""
         out = self.forward_numpy(images, target_point)
         targets = np.asarray(target_point, np.float32).reshape(-1, 2)
         return [
@@ -130,7 +128,7 @@ class Predictor:
             for i in range(len(targets))
         ]
 
-    def predict(self, images: Mapping[str, np.ndarray], target_point: np.ndarray, ego_speed: float = 0.0) -> Prediction:
-        """One frame: camera name -> (H, W, 3) uint8 RGB, target (2,) [m], speed [m/s]."""
+    def predict(self, images: Mapping[str, np.ndarray], target_point: np.ndarray) -> Prediction:
+        """One frame: camera name -> (H, W, 3) uint8 RGB, target (2,) [m]."""
         batch = {name: np.asarray(im)[None] for name, im in images.items()}
-        return self.predict_batch(batch, np.asarray(target_point, np.float32)[None], np.array([ego_speed]))[0]
+        return self.predict_batch(batch, np.asarray(target_point, np.float32)[None])[0]

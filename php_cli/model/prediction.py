@@ -15,8 +15,6 @@ import numpy as np
 
 from php_cli.label.double_edge import DoubleEdgeLabel
 
-SIGNAL_NAMES = ("none", "green", "yellow", "red")
-
 
 @dataclass
 class Prediction(DoubleEdgeLabel):

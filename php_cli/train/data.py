@@ -35,7 +35,6 @@ LABEL_TENSORS = ("points", "valid", "int", "dir", "occ", "plan", "speed", "signa
 class FrameCache:
     images: torch.Tensor  # (N, n_cam, 3, H, W) uint8
     target_point: torch.Tensor  # (N, 2) float32 [m]
-    ego_speed: torch.Tensor  # (N,) float32 [m/s]
     labels: dict[str, torch.Tensor]  # LABEL_TENSORS -> (N, ...)
     label_config: LabelConfig
     cameras: tuple[str, ...]
@@ -92,7 +91,6 @@ def load_frames(
     w, h = size
     images = torch.empty((total, len(cameras), 3, h, w), dtype=torch.uint8)
     target = torch.empty((total, 2), dtype=torch.float32)
-    speed = torch.empty(total, dtype=torch.float32)
     labels: dict[str, list[np.ndarray]] = {k: [] for k in LABEL_TENSORS}
     sources, at = [], 0
     bar = progress_bar(total, "decode", "frame", enabled=progress, leave=False)
@@ -105,7 +103,6 @@ def load_frames(
             k = len(idx)
             images[at : at + k] = torch.from_numpy(prepare_views(b["images"], cameras, size))
             target[at : at + k] = torch.from_numpy(np.array(b["target_point"], np.float32))
-            speed[at : at + k] = torch.from_numpy(np.array(b["ego_speed"], np.float32))
             for key in LABEL_TENSORS:
                 labels[key].append(np.array(b["label"][key]))
             at += k
@@ -116,7 +113,7 @@ def load_frames(
     bar.close()
     stacked = {k: torch.from_numpy(np.ascontiguousarray(np.concatenate(v))) for k, v in labels.items()}
     stacked["valid"] = stacked["valid"].bool()
-    return FrameCache(images, target, speed, stacked, datasets[0].config, tuple(cameras), sources)
+    return FrameCache(images, target, stacked, datasets[0].config, tuple(cameras), sources)
 
 
 def sample_weights(cache: FrameCache, balance: float = 0.5, junction_boost: float = 1.0) -> torch.Tensor:

@@ -207,11 +207,8 @@ def validate(model: PHPNet, loss_fn: PHPLoss, cache: FrameCache, batch_size: int
 
 
 def _score(val: dict) -> float:
-    """Higher is better: the mean Chamfer AP when there is one, else minus the loss."""
-    for key in ("map", "mAP", "chamfer_map"):
-        if isinstance(val.get(key), (int, float)):
-            return float(val[key])
-    return -float(val["loss"]["loss"])
+    """Higher is better: the mean Chamfer AP (``map``; None without ground truth), else minus the loss."""
+    return float(val["map"]) if val.get("map") is not None else -float(val["loss"]["loss"])
 
 
 # -- the run ----------------------------------------------------------------------------------

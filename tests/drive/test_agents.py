@@ -56,23 +56,22 @@ class _FakePredictor:
         self.episode = episode
         self.calls: list[tuple] = []
 
-    def predict(self, images, target_point, ego_speed):
-        seen = (np.asarray(target_point), ego_speed)
-        truth = (self.episode.scene_state().target_point, float(self.episode.ego.speed))
-        self.calls.append(({k: v.shape for k, v in images.items()}, seen, truth))
+    def predict(self, images, target_point):
+        self.calls.append(
+            ({k: v.shape for k, v in images.items()}, target_point, self.episode.scene_state().target_point)
+        )
         return label_scene(scene_for_ego(self.episode), LabelConfig())
 
 
-def test_the_php_agent_gives_the_network_four_live_views_the_target_point_and_the_speed():
+def test_the_php_agent_gives_the_network_four_live_views_and_the_target_point():
     ep = Episode(get_town("highway"), 1)
     fake = _FakePredictor(ep)
     agent = make_agent("php", predictor=fake)
     _drive(agent, ep, 5, weather="HardRainNoon")
     assert len(fake.calls) == 5
-    shapes, (target, speed), (true_target, true_speed) = fake.calls[-1]
+    shapes, target, true_target = fake.calls[-1]
     assert shapes == {name: (48, 64, 3) for name in _FakePredictor.camera_names}
     np.testing.assert_array_equal(target, true_target)
-    assert speed == true_speed
     assert set(agent.timings) >= {"render", "model", "interpreter", "mpc"}
     assert agent.cameras.weather.name == "HardRainNoon"
 
@@ -84,6 +83,8 @@ def test_make_agent_rejects_what_it_cannot_build():
         make_agent("php")
     with pytest.raises(ValueError, match="hz"):
         make_agent("privileged", hz=0.0)
+    with pytest.raises(ValueError, match="min_score goes to the Predictor"):  # a ready predictor keeps its own
+        make_agent("php", predictor=_FakePredictor(Episode(get_town("highway"), 1)), min_score=0.3)
 
 
 def test_the_privileged_agent_sees_a_lane_change_on_a_long_lane_as_planned():

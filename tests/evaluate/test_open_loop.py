@@ -392,9 +392,9 @@ class Oracle:
         self.path = Path("fake.pt")
         self._ds, self._frames, self.calls = ds, list(frames), []
 
-    def predict_batch(self, images, target_point, ego_speed):
+    def predict_batch(self, images, target_point):
         assert set(images) == set(self.camera_names)
-        n = len(ego_speed)
+        n = len(target_point)
         self.calls.append(n)
         done = sum(self.calls) - n
         gt = self._ds.labels_batch(self._frames[done : done + n])

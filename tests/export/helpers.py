@@ -17,16 +17,16 @@ from php_cli.label.dataset import label_dataset
 from php_cli.label.double_edge import DoubleEdgeLabel
 from php_cli.label.reader import LabelledDataset
 from php_cli.model.prediction import Prediction
-from tests.label.raw_fixture import write_raw
+from tests.label.raw_fixture import CAMERA_COLOURS, MARK_STEP, write_raw
 
-# Two episodes of the label tests' fixture (7 frames, 24x16 px images); no two frames share
-# a target point and a speed, which is how the stand-in predictor recognises a frame.
+# Two episodes of the label tests' fixture (7 frames, 24x16 px images), marked: each frame's
+# images are brighter by its index, which is how the stand-in predictor recognises a frame.
 EPISODES = [("crossroads", 0, 3), ("straight", 1, 4)]
 
 
 def build_datasets(folder: Path) -> tuple[Path, Path]:
     """The raw fixture (:data:`EPISODES`) at ``folder/raw`` and its labels (default config) at ``folder/lab``."""
-    raw = write_raw(folder / "raw", EPISODES)
+    raw = write_raw(folder / "raw", EPISODES, marked=True)
     label_dataset(raw, folder / "lab", LabelConfig())
     return raw, folder / "lab"
 
@@ -57,8 +57,14 @@ def prediction_of(label: DoubleEdgeLabel) -> Prediction:
     )
 
 
+def frame_mark(image: np.ndarray, camera: str) -> int:
+    """The mark of a fixture frame from one camera's (H, W, 3) uint8 RGB image (:func:`write_raw` ``marked``)."""
+    shift = image.reshape(-1, 3).mean(axis=0) - np.array(CAMERA_COLOURS[camera])
+    return int(round(float(shift.mean()) / MARK_STEP))
+
+
 class LabelPredictor:
-    """Wraps a tiny Predictor; its predictions are the frames' labels, found by target point and speed."""
+    """Wraps a tiny Predictor; its predictions are the frames' labels, found by the frames' marks."""
 
     def __init__(self, labelled: Path, label_config: LabelConfig, **preset) -> None:
         from php_cli.model.config import preset as make_preset
@@ -70,16 +76,16 @@ class LabelPredictor:
         self.inner = Predictor(PHPNet(cfg), label_config, path=Path("fake/best.pt"))
         with LabelledDataset(labelled) as ds:
             frames = [ds.frame(i) for i in range(len(ds))]
-        self.by_input = {(f["target_point"].tobytes(), f["ego_speed"]): f["label"] for f in frames}
-        assert len(self.by_input) == len(frames)
+        self.by_mark = {frame_mark(f["images"]["front"], "front"): f["label"] for f in frames}
+        assert sorted(self.by_mark) == list(range(len(frames)))
         self.batches: list[int] = []
 
     def __getattr__(self, name):
         return getattr(self.inner, name)
 
-    def predict_batch(self, images, target_point, ego_speed=None) -> list[Prediction]:
+    def predict_batch(self, images, target_point) -> list[Prediction]:
         assert set(images) == set(self.inner.camera_names)
         assert all(im.dtype == np.uint8 and im.ndim == 4 for im in images.values())
         self.batches.append(len(target_point))
-        keys = [(np.asarray(t, np.float32).tobytes(), float(v)) for t, v in zip(target_point, ego_speed, strict=True)]
-        return [prediction_of(self.by_input[k]) for k in keys]
+        camera = self.inner.camera_names[0]
+        return [prediction_of(self.by_mark[frame_mark(im, camera)]) for im in images[camera]]

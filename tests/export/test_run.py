@@ -145,7 +145,7 @@ def test_a_checkpoint_of_other_sizes_or_cameras_is_refused(labelled, tmp_path):
 def test_a_checkpoint_reading_some_of_the_cameras_exports(labelled, tmp_path):
     front_only = LabelPredictor(labelled, LabelConfig(), cameras=("front",))  # a dataset may have more cameras
     export_dataset(labelled, tmp_path / "out", predictor=front_only)
-    assert len(read_double_edges(tmp_path / "out")) == len(front_only.by_input)
+    assert len(read_double_edges(tmp_path / "out")) == len(front_only.by_mark)
 
 
 def test_output_inside_the_dataset_is_refused(labelled):

@@ -2,7 +2,9 @@
 
 Scenes come from :mod:`php_cli.sensors.testing` (a signalised crossroads, a straight
 two-way road) with a route and the expert's path added; images are tiny JPEGs of a
-flat colour per camera, so a test can check it got the right camera back.
+flat colour per camera, so a test can check it got the right camera back. ``marked``
+images are brighter by ``MARK_STEP`` per frame (counted over the episodes), so a stand-in
+predictor can tell frames apart by what it is shown, as a network would.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from php_cli.world.scene import SceneState
 
 IMAGE_SIZE = (24, 16)  # width, height [px]
 CAMERA_COLOURS = {"front": (200, 40, 40), "left": (40, 200, 40), "right": (40, 40, 200), "back": (200, 200, 40)}
+MARK_STEP = 8  # a marked frame's colour is its camera's plus this times its mark, in every channel
 
 
 def _f(name: str, type_: pa.DataType, description: str, unit: str | None = None) -> pa.Field:
@@ -96,16 +99,25 @@ def jpeg(rgb: tuple[int, int, int], size: tuple[int, int] = IMAGE_SIZE) -> bytes
     return data.tobytes()
 
 
-def episode_table(town: str, seed: int, frames: int) -> pa.Table:
+def marked(rgb: tuple[int, int, int], mark: int) -> tuple[int, int, int]:
+    """The colour of a camera ``rgb`` on the frame marked ``mark``."""
+    return tuple(min(255, v + MARK_STEP * mark) for v in rgb)
+
+
+def episode_table(town: str, seed: int, frames: int, marks: range | None = None) -> pa.Table:
     scenes = episode_scenes(town, seed, frames)
     n = len(scenes)
+    marks = marks if marks is not None else [0] * n
     zeros2 = pa.array([[0.0, 0.0]] * n, XY)
     cols = {
         "timestamp": pa.array(np.arange(n) * 0.5, pa.float64()),
         "town": pa.array([town] * n, pa.string()),
         "seed": pa.array([seed] * n, pa.int64()),
         "weather": pa.array(["ClearNoon"] * n, pa.string()),
-        **{f"image.{c}": pa.array([jpeg(CAMERA_COLOURS[c])] * n, pa.binary()) for c in CAMERA_NAMES},
+        **{
+            f"image.{c}": pa.array([jpeg(marked(CAMERA_COLOURS[c], k)) for k in marks], pa.binary())
+            for c in CAMERA_NAMES
+        },  # fmt: skip
         "ego.speed": pa.array([s.ego_speed for s in scenes], pa.float32()),
         "imu.accel": zeros2,
         "imu.yaw_rate": pa.array([0.0] * n, pa.float32()),
@@ -118,14 +130,17 @@ def episode_table(town: str, seed: int, frames: int) -> pa.Table:
     return pa.table(cols)
 
 
-def write_raw(root: Path, episodes=EPISODES, **writer_kwargs) -> Path:
-    """Write the raw fixture at ``root`` (one shard per episode) and return ``root``."""
+def write_raw(root: Path, episodes=EPISODES, marked: bool = False, **writer_kwargs) -> Path:
+    """Write the raw fixture at ``root`` (one shard per episode) and return ``root``; ``marked``:
+    frame k (counted over the episodes) is brighter by ``k * MARK_STEP``."""
     rig = CameraRig.default(width=IMAGE_SIZE[0], height=IMAGE_SIZE[1])
     info = {"fps": 2, "cameras": rig.to_dict(), "config": {"fixture": True}}
     w = DatasetWriter(root, "raw", RAW_SCHEMA, info, max_shard_bytes=1, **writer_kwargs)
+    first = 0
     for i, (town, seed, frames) in enumerate(episodes):
         key = {"episode_index": i, "town": town, "seed": seed, "weather": "ClearNoon"}
         if not w.is_done(key):
-            w.write_episode(key, episode_table(town, seed, frames))
+            w.write_episode(key, episode_table(town, seed, frames, range(first, first + frames) if marked else None))
+        first += frames
     w.finalize()
     return root

@@ -131,10 +131,10 @@ def test_training_frames_and_live_frames_are_resized_alike(labelled8):
     predictor.model = recorder
     idx = np.array([0, 5])
     batch = ds.batch(idx)
-    predictor.predict_batch(batch["images"], batch["target_point"], batch["ego_speed"])
+    predictor.predict_batch(batch["images"], batch["target_point"])
     for i in idx:  # and one frame at a time, as the closed-loop agent calls it
         one = ds.batch([i])
-        predictor.predict({k: v[0] for k, v in one["images"].items()}, one["target_point"][0], 0.0)
+        predictor.predict({k: v[0] for k, v in one["images"].items()}, one["target_point"][0])
     assert torch.equal(recorder.views[0], cache.images[torch.from_numpy(idx)])
     for i, views in zip(idx, recorder.views[1:], strict=True):
         assert torch.equal(views[0], cache.images[int(i)])
@@ -190,8 +190,8 @@ def _cache(signal: list[int], junction: list[tuple[int, bool]]) -> FrameCache:
         "int": torch.tensor([[j, 0] for j, _ in junction], dtype=torch.uint8),
         "valid": torch.tensor([[v, False] for _, v in junction]),
     }
-    return FrameCache(torch.zeros(n, 1, 3, 2, 2, dtype=torch.uint8), torch.zeros(n, 2), torch.zeros(n), labels,
-                      LabelConfig(), ("front",), [])  # fmt: skip
+    return FrameCache(torch.zeros(n, 1, 3, 2, 2, dtype=torch.uint8), torch.zeros(n, 2), labels, LabelConfig(),
+                      ("front",), [])  # fmt: skip
 
 
 def test_sample_weights_balance_signal_classes_and_boost_junctions():
