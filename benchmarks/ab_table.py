@@ -19,15 +19,7 @@ import statistics
 from pathlib import Path
 from typing import Any
 
-
-def _flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in data.items():
-        if isinstance(value, dict):
-            out.update(_flat(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
+from php_cli.train.loop import flat_keys
 
 
 def arm_row(run: Path, report: Path | None) -> dict[str, Any]:
@@ -40,7 +32,7 @@ def arm_row(run: Path, report: Path | None) -> dict[str, Any]:
     green = signal["classes"].index("green")
     config = json.loads((run / "config.json").read_text())
     return {
-        "config": _flat({"train": config["train_config"], "model": config["model_config"]}),
+        "config": flat_keys({"train": config["train_config"], "model": config["model_config"]}),
         "best_step": best["step"],
         "map": rep["map"],
         "ap05": rep["ap"]["0.5"],

@@ -84,7 +84,7 @@ class TrainConfig:
                 raise ValueError(f"{f.name} must be a number, got {v!r}")
             if isinstance(v, float) and not math.isfinite(v):
                 raise ConfigError(f.name, f"must be a finite number, not {v}")
-        for key, v in _flat(asdict(self.model), "model.").items():
+        for key, v in flat_keys(asdict(self.model), "model.").items():
             if isinstance(v, float) and not math.isfinite(v):
                 raise ConfigError(key, f"must be a finite number, not {v}")
         if self.epochs < 1 and self.steps < 1:
@@ -235,11 +235,12 @@ def _init_config(path: Path, state: dict[str, Any], asked: ModelConfig) -> Model
 RESUME_MAY_CHANGE = ("steps", "epochs", "stop_after", "checkpoint_every", "log_every", "workers", "device")
 
 
-def _flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+def flat_keys(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested dict as one level: ``{"model": {"lr": 1}}`` -> ``{"model.lr": 1}``."""
     out: dict[str, Any] = {}
     for key, value in data.items():
         if isinstance(value, dict):
-            out.update(_flat(value, f"{prefix}{key}."))
+            out.update(flat_keys(value, f"{prefix}{key}."))
         else:
             out[f"{prefix}{key}"] = value
     return out
@@ -262,8 +263,8 @@ def run_record(out: Path, resumed: dict[str, Any]) -> tuple[Path, dict[str, Any]
 
 def check_resume_settings(where: Path, record: dict[str, Any], cfg: TrainConfig) -> None:
     """Refuse to resume with a setting other than the run's, but for those in ``RESUME_MAY_CHANGE``."""
-    then = _flat(_as_json(record.get("train_config") or {}))
-    now = _flat(_as_json(asdict(cfg)))
+    then = flat_keys(_as_json(record.get("train_config") or {}))
+    now = flat_keys(_as_json(asdict(cfg)))
     for key, value in now.items():
         if key in RESUME_MAY_CHANGE or key not in then or then[key] == value:
             continue
