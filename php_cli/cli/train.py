@@ -2,20 +2,20 @@
 
 Parsing only: the flags, ``--config`` and ``--set`` become a ``TrainConfig`` whose nested
 ``model`` is the preset's ``ModelConfig`` with the user's ``model.*`` keys over it, inputs are checked
-before anything is written, and ``php_cli.train.loop.train`` does the work.
+before anything is written, and ``php_cli.train.loop.train`` does the work. ``--hef/--no-hef``
+and ``--tgp/--no-tgp`` are short for ``--set model.hef=...`` and ``--set model.tgp=...``.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import click
 
 from php_cli.cli.common import BadInput, check_device, echo_warnings, emit, names_from_stdin, output_option
-from php_cli.cli.config import config_options, resolve_config
+from php_cli.cli.config import EXPLICIT, SET_PARAM, config_options, resolve_config
 from php_cli.dataset.format import DatasetError
 
 
@@ -30,6 +30,32 @@ def preset_under(data: dict[str, Any]) -> dict[str, Any]:
         return {"model": preset(str(name)).to_dict()}
     except ValueError as e:
         raise ConfigError("preset", str(e)) from e
+
+
+MODEL_SWITCHES = {  # flag -> help: each sets model.<flag>
+    "hef": "hierarchical feature early fusion, model.hef (Eq. 4-6; off: Table IV rows A/B)",
+    "tgp": "target-guided planning, model.tgp (Eq. 7-8; off: Table IV rows A/C)",
+}
+
+
+def model_switches(fn):
+    """``--hef/--no-hef`` and ``--tgp/--no-tgp``: ``model.hef`` and ``model.tgp`` as flags."""
+    for name, text in reversed(MODEL_SWITCHES.items()):
+        fn = click.option(f"--{name}/--no-{name}", name, default=None, help=f"{text}  [default: --{name}]")(fn)
+    return fn
+
+
+def _switches_as_set_items(params: dict[str, Any], ctx: click.Context) -> dict[str, Any]:
+    """``params`` with each switch given on the command line as a last ``--set model.NAME=...`` (so it
+    overrides the file and ``--set``, as every flag given does)."""
+    params = dict(params)
+    items = list(params.get(SET_PARAM) or ())
+    for name in MODEL_SWITCHES:
+        value = params.pop(name, None)
+        if value is not None and ctx.get_parameter_source(name) in EXPLICIT:
+            items.append(f"model.{name}={'true' if value else 'false'}")
+    params[SET_PARAM] = tuple(items)
+    return params
 
 
 def _train_config_class():
@@ -47,6 +73,7 @@ def _train_config_class():
               "--device may change.")  # fmt: skip
 @click.option("--overwrite", is_flag=True, help="Replace a non-empty run folder.")
 @click.option("--limit", type=click.IntRange(min=1), default=None, help="Use only the first N training frames.")
+@model_switches
 @config_options(_train_config_class(), exclude=("model",))
 def train(datasets: tuple[str, ...], output: str, val: str | None, resume: bool, overwrite: bool, limit: int | None,
           **params: Any) -> None:  # fmt: skip
@@ -69,18 +96,17 @@ def train(datasets: tuple[str, ...], output: str, val: str | None, resume: bool,
     from php_cli.train.loop import train as run_training
 
     ctx = click.get_current_context()
-    cfg: TrainConfig = resolve_config(TrainConfig, params, ctx, base=preset_under)
+    cfg: TrainConfig = resolve_config(TrainConfig, _switches_as_set_items(params, ctx), ctx, base=preset_under)
     check_device(cfg.device)
     paths = list(datasets)
     if "-" in paths:
         paths = [p for p in paths if p != "-"] + names_from_stdin(
             "out", "labelled dataset folders", "php label", every_line=True
         )
-    model_cfg = replace(cfg.model, hef=cfg.hef, tgp=cfg.tgp)
     try:
         with echo_warnings():
             summary = run_training(
-                paths, Path(output), model_cfg, cfg, val=val, resume=resume, overwrite=overwrite, limit=limit
+                paths, Path(output), cfg.model, cfg, val=val, resume=resume, overwrite=overwrite, limit=limit
             )
     except (DatasetError, CheckpointError) as e:
         raise BadInput(str(e)) from e

@@ -4,7 +4,8 @@ One :class:`ModelConfig` names a whole network; its nested :class:`LossConfig` h
 loss weights of Section III-F (defaults are the paper's). Both are saved inside every
 checkpoint (``to_dict``) and rebuilt from it (``from_dict``), so a checkpoint alone says
 what it is. ``nd``, ``np`` and ``bev_range`` come from the labelled dataset the network is
-trained on, not from the preset.
+trained on, not from the preset. ``hef`` and ``tgp`` (Table IV's switches) are the
+network's; ``php train --no-hef`` / ``--no-tgp`` set them.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
+
+from php_cli.dataset.config_io import ConfigError, config_from_dict
 
 BACKBONES = ("resnet18", "resnet34", "resnet50")
 
@@ -130,23 +133,13 @@ class ModelConfig:
 
     @staticmethod
     def from_dict(d: dict[str, Any]) -> ModelConfig:
-        """Inverse of :meth:`to_dict`; unknown keys are an error, missing keys take defaults."""
-        known = {f.name for f in fields(ModelConfig)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(f"unknown model config keys: {', '.join(unknown)}")
-        kw = dict(d)
-        loss = dict(kw.pop("loss", {}) or {})
-        loss_known = {f.name for f in fields(LossConfig)}
-        bad = sorted(set(loss) - loss_known)
-        if bad:
-            raise ValueError(f"unknown loss config keys: {', '.join('loss.' + k for k in bad)}")
-        if "signal_class_weights" in loss:
-            loss["signal_class_weights"] = tuple(float(v) for v in loss["signal_class_weights"])
-        for key, kind in (("image_size", int), ("bev_range", float), ("cameras", str)):
-            if key in kw:
-                kw[key] = tuple(kind(v) for v in kw[key])
-        return ModelConfig(**kw, loss=LossConfig(**loss)).validate()
+        """Inverse of :meth:`to_dict` (``php_cli.dataset.config_io``, as every config is read), validated;
+        unknown keys are an error that names them (``loss.plan2: unknown key; ...``), missing keys take defaults."""
+        try:
+            cfg = config_from_dict(ModelConfig, d)
+        except ConfigError as e:
+            raise ConfigError(e.key, f"{e.key}: {e}") from e
+        return cfg.validate()
 
 
 PRESETS: dict[str, ModelConfig] = {

@@ -7,12 +7,17 @@ Run it (one process, or under DDP with one process per core / GPU)::
 
 ``RUN/`` receives ``config.json`` (model, train and label configs), ``metrics.jsonl`` (one
 JSON line per logged step and per validation), ``last.pt`` (every ``checkpoint_every``
-steps and at each epoch's end) and ``best.pt`` (the best validation so far), both
-written atomically, and ``curves.png``. ``--resume`` continues from ``last.pt`` and gives
-the same weights as a run that was never interrupted: the frames of epoch ``e`` are drawn
-from a generator seeded by ``(seed, e)``, and the torch, numpy and python RNG states,
-the optimiser and the scheduler are restored. A resumed run must have the run's settings
-(``config.json``) but for ``RESUME_MAY_CHANGE`` and the same training and validation frames.
+steps, at each epoch's end with ``--val``, and at the end) and ``best.pt`` (the best
+validation so far), both written atomically, and ``curves.png``. ``--resume`` continues
+from ``last.pt`` and gives the same weights as a run that was never interrupted: the
+frames of epoch ``e`` are drawn from a generator seeded by ``(seed, e)``, and the torch,
+numpy and python RNG states, the optimiser and the scheduler are restored. A resumed run
+must have the run's settings (``config.json``) but for ``RESUME_MAY_CHANGE`` and the same
+training and validation frames.
+
+:func:`train` is four steps: :func:`_setup` reads and checks every input and builds the
+network, :func:`_restore` loads ``--resume`` / ``--init``, then :func:`_step` per optimiser
+step and :func:`_end_of_epoch` after each epoch (the one :func:`_validate_and_keep_best`).
 
 Optimiser (the paper gives none): AdamW, linear warm-up then cosine decay to
 ``min_lr_ratio`` of the peak, gradient clipping by global norm; no weight decay on
@@ -52,8 +57,6 @@ from php_cli.train.data import FrameCache, load_frames, open_datasets, sample_we
 @dataclass
 class TrainConfig:
     preset: str = field(default="small", metadata={"choices": tuple(PRESETS)})  # the network to start from
-    hef: bool = True  # hierarchical feature early fusion (off: Table IV rows A/B)
-    tgp: bool = True  # target-guided planning (off: Table IV rows A/C)
     epochs: int = 10  # passes over the (re-weighted) training frames
     steps: int = 0  # total optimiser steps; > 0 overrides epochs
     epoch_size: int = 0  # frames drawn per epoch (0: the number of training frames)
@@ -214,16 +217,21 @@ def _score(val: dict) -> float:
 # -- the run ----------------------------------------------------------------------------------
 
 
+def _checkpoint_config(path: Path, state: dict[str, Any]) -> ModelConfig:
+    """The network config a checkpoint holds (CheckpointError when it does not read)."""
+    try:
+        return ModelConfig.from_dict(dict(state["model_config"]))
+    except (KeyError, TypeError, ValueError) as e:
+        raise CheckpointError(path, f"has an unreadable model config ({e})") from e
+
+
 def _init_config(path: Path, state: dict[str, Any], asked: ModelConfig) -> ModelConfig:
     """The network config of the checkpoint a run starts from, with the loss weights the run asks for.
 
     The architecture must be the checkpoint's (its weights are loaded strictly); the loss is the
     run's own (``--set model.loss.*``), and ``--no-hef`` / ``--no-tgp`` must agree with it.
     """
-    try:
-        cfg = ModelConfig.from_dict(dict(state["model_config"]))
-    except (KeyError, TypeError, ValueError) as e:
-        raise CheckpointError(path, f"has an unreadable model config ({e})") from e
+    cfg = _checkpoint_config(path, state)
     for switch in ("hef", "tgp"):
         if getattr(cfg, switch) != getattr(asked, switch):
             on = "on" if getattr(cfg, switch) else "off"
@@ -313,20 +321,78 @@ def prepare_run_dir(out: Path, *, resume: bool, overwrite: bool) -> None:
         raise DatasetError(out, "is not empty; pass --overwrite to replace it or --resume to continue it")
 
 
-def train(
+@dataclass
+class _Run:
+    """One training process's state: what :func:`_setup` read and built, and what the steps change."""
+
+    out: Path
+    cfg: TrainConfig  # with ``model`` the network's config
+    model_cfg: ModelConfig
+    rank: int
+    world: int
+    device: torch.device
+    cache: FrameCache
+    val_cache: FrameCache | None
+    model: PHPNet
+    net: torch.nn.Module  # the model, or its DDP wrapper
+    loss_fn: PHPLoss
+    optimizer: torch.optim.Optimizer
+    scheduler: torch.optim.lr_scheduler.LambdaLR
+    weights: torch.Tensor | None  # sampling weights (None: whole permutations)
+    total: int  # optimiser steps of the whole run
+    epoch_size: int  # frames drawn per epoch
+    steps_per_epoch: int
+    record: dict[str, Any]  # config.json, and the part of every checkpoint that is not state
+    step: int = 0
+    best: float = -math.inf  # the best validation score so far (:func:`_score`)
+    log: Any = None  # metrics.jsonl, open on rank 0
+    window: dict[str, float] = field(default_factory=dict)  # loss terms summed since the last log line
+    window_start: float = 0.0  # perf_counter at the last log line [s]
+    window_samples: int = 0  # frames trained on since the last log line (all processes)
+
+    @property
+    def per_step(self) -> int:
+        """Frames per optimiser step, over all processes."""
+        return self.cfg.batch_size * self.world
+
+    def write(self, line: dict[str, Any]) -> None:
+        """One line of ``metrics.jsonl`` (rank 0)."""
+        if self.log is not None:
+            self.log.write(json.dumps(line) + "\n")
+            self.log.flush()
+
+    def checkpoint(self, name: str, epoch: int) -> None:
+        """``RUN/name`` with everything a resume needs (rank 0)."""
+        if self.rank != 0:
+            return
+        save_checkpoint(
+            {
+                **self.record,
+                "model": self.model.state_dict(),
+                "optimizer": self.optimizer.state_dict(),
+                "scheduler": self.scheduler.state_dict(),
+                "rng": rng_state(),
+                "step": self.step,
+                "epoch": epoch,
+                "best": self.best,
+            },
+            self.out / name,
+        )
+
+
+def _setup(
     datasets: list[str],
-    out: str | os.PathLike,
+    out: Path,
     model_cfg: ModelConfig,
     cfg: TrainConfig,
     *,
-    val: str | None = None,
-    resume: bool = False,
-    overwrite: bool = False,
-    progress: bool = True,
-    limit: int | None = None,
-) -> dict[str, Any]:
-    """Train and write the run folder; returns the summary that ``php train`` prints."""
-    out = Path(out)
+    val: str | None,
+    resume: bool,
+    overwrite: bool,
+    progress: bool,
+    limit: int | None,
+) -> tuple[_Run, dict[str, Any] | None, dict[str, Any] | None]:
+    """Read and check every input (nothing is written): the run, and the checkpoints of ``--resume`` / ``--init``."""
     cfg.validate()
     cfg = replace(cfg, model=model_cfg)
     rank, world = _dist()
@@ -335,16 +401,16 @@ def train(
     if resumed is not None:
         record_path, record = run_record(out, resumed)
         check_resume_settings(record_path, record, cfg)
-        model_cfg = ModelConfig.from_dict(dict(resumed["model_config"]))
+        model_cfg = _checkpoint_config(out / "last.pt", resumed)
     start = load_checkpoint(cfg.init) if cfg.init and resumed is None else None
     if start is not None:  # the starting network's architecture, with this run's hef / tgp switches checked
         model_cfg = _init_config(Path(cfg.init), start, model_cfg)
     train_sets = open_datasets(datasets)
     label_cfg: LabelConfig = train_sets[0].config
-    cameras = tuple(cfg.cameras) or tuple(train_sets[0].camera_names)
     if resumed is not None or start is not None:  # the checkpoint's network, which every dataset must fit
         network: str | Path = out / "last.pt" if resumed is not None else Path(cfg.init)
     else:
+        cameras = tuple(cfg.cameras) or tuple(train_sets[0].camera_names)
         model_cfg = replace(
             model_cfg, nd=label_cfg.nd, np=label_cfg.np, bev_range=tuple(label_cfg.bev_range), cameras=cameras
         ).validate()
@@ -376,45 +442,14 @@ def train(
     np.random.seed(cfg.seed)
     random.seed(cfg.seed)
     model = PHPNet(model_cfg, rig).to(device)
-    loss_fn = PHPLoss(model_cfg).to(device)
     optimizer = make_optimizer(model, cfg)
     epoch_size = cfg.epoch_size or len(cache)
-    per_step = cfg.batch_size * world
-    steps_per_epoch = max(1, epoch_size // per_step)
+    steps_per_epoch = max(1, epoch_size // (cfg.batch_size * world))
     total = cfg.steps or cfg.epochs * steps_per_epoch
     scheduler = torch.optim.lr_scheduler.LambdaLR(
         optimizer, lambda s: lr_factor(s, total, cfg.warmup_steps, cfg.min_lr_ratio)
     )
-    step, best = 0, -math.inf
-    if resumed is not None:
-        try:
-            model.load_state_dict(resumed["model"])
-            optimizer.load_state_dict(resumed["optimizer"])
-            scheduler.load_state_dict(resumed["scheduler"])
-            set_rng_state(resumed["rng"])
-        except (KeyError, ValueError, RuntimeError) as e:
-            raise CheckpointError(out / "last.pt", f"cannot resume from it ({e})") from e
-        step, best = int(resumed["step"]), float(resumed.get("best", -math.inf))
-    elif start is not None:
-        try:
-            model.load_state_dict(start["model"])
-        except (KeyError, ValueError, RuntimeError) as e:
-            raise CheckpointError(Path(cfg.init), f"its weights do not fit its own network config ({e})") from e
-
-    if rank == 0:  # every input read and checked: only now the run folder is made (or replaced)
-        if not resume and out.exists() and overwrite:
-            shutil.rmtree(out)
-        out.mkdir(parents=True, exist_ok=True)
-
-    net = model
-    if world > 1:
-        net = torch.nn.parallel.DistributedDataParallel(
-            model, device_ids=[device.index] if device.type == "cuda" else None
-        )
-    weights = sample_weights(cache, cfg.balance, cfg.junction_boost) if cfg.balance or cfg.junction_boost else None
-    amp = cfg.amp and device.type == "cuda"
-
-    base = {
+    record = {
         "model_config": model_cfg.to_dict(),
         "label_config": label_cfg.to_dict(),
         "train_config": asdict(cfg),
@@ -422,113 +457,169 @@ def train(
         "datasets": cache.sources,
         "val_dataset": val_cache.sources if val_cache is not None else [],
     }
-    if rank == 0:
-        (out / "config.json").write_text(json.dumps({k: v for k, v in base.items()}, indent=2) + "\n")
+    weights = sample_weights(cache, cfg.balance, cfg.junction_boost) if cfg.balance or cfg.junction_boost else None
+    run = _Run(out=out, cfg=cfg, model_cfg=model_cfg, rank=rank, world=world, device=device, cache=cache,
+               val_cache=val_cache, model=model, net=model, loss_fn=PHPLoss(model_cfg).to(device),
+               optimizer=optimizer, scheduler=scheduler, weights=weights, total=total, epoch_size=epoch_size,
+               steps_per_epoch=steps_per_epoch, record=record)  # fmt: skip
+    return run, resumed, start
 
-    def checkpoint(path: Path, epoch: int) -> None:
-        if rank != 0:
-            return
-        save_checkpoint(
-            {
-                **base,
-                "model": model.state_dict(),
-                "optimizer": optimizer.state_dict(),
-                "scheduler": scheduler.state_dict(),
-                "rng": rng_state(),
-                "step": step,
-                "epoch": epoch,
-                "best": best,
-            },
-            path,
+
+def _restore(run: _Run, resumed: dict[str, Any] | None, start: dict[str, Any] | None) -> None:
+    """Load ``--resume``'s weights, optimiser, scheduler, RNG state, step and best, or ``--init``'s weights."""
+    if resumed is not None:
+        try:
+            run.model.load_state_dict(resumed["model"])
+            run.optimizer.load_state_dict(resumed["optimizer"])
+            run.scheduler.load_state_dict(resumed["scheduler"])
+            set_rng_state(resumed["rng"])
+        except (KeyError, ValueError, RuntimeError) as e:
+            raise CheckpointError(run.out / "last.pt", f"cannot resume from it ({e})") from e
+        run.step, run.best = int(resumed["step"]), float(resumed.get("best", -math.inf))
+    elif start is not None:
+        try:
+            run.model.load_state_dict(start["model"])
+        except (KeyError, ValueError, RuntimeError) as e:
+            raise CheckpointError(Path(run.cfg.init), f"its weights do not fit its own network config ({e})") from e
+
+
+def _open_folder(run: _Run, *, resume: bool, overwrite: bool) -> None:
+    """Make (or replace) the run folder, write ``config.json`` and open ``metrics.jsonl`` (rank 0);
+    wrap the model for DDP."""
+    if run.rank == 0:  # every input read and checked: only now the run folder is made (or replaced)
+        if not resume and run.out.exists() and overwrite:
+            shutil.rmtree(run.out)
+        run.out.mkdir(parents=True, exist_ok=True)
+        (run.out / "config.json").write_text(json.dumps(run.record, indent=2) + "\n")
+        run.log = (run.out / "metrics.jsonl").open("a")
+    if run.world > 1:
+        device = run.device
+        run.net = torch.nn.parallel.DistributedDataParallel(
+            run.model, device_ids=[device.index] if device.type == "cuda" else None
         )
 
-    log = (out / "metrics.jsonl").open("a") if rank == 0 else None
 
-    def write(record: dict) -> None:
-        if log is not None:
-            log.write(json.dumps(record) + "\n")
-            log.flush()
+def _step(run: _Run, chunk: torch.Tensor, epoch: int) -> float:
+    """One optimiser step on the frames ``chunk`` (this process's share), its log line and
+    periodic ``last.pt``; the step's loss."""
+    cfg, device = run.cfg, run.device
+    images, target, labels = run.cache.batch(chunk)
+    with torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.amp and device.type == "cuda"):
+        outputs = run.net(images.to(device, non_blocking=True), target.to(device))
+    terms = run.loss_fn({k: v.float() for k, v in outputs.items()}, _to(labels, device))
+    run.optimizer.zero_grad(set_to_none=True)
+    terms["loss"].backward()
+    if cfg.grad_clip:
+        torch.nn.utils.clip_grad_norm_(run.model.parameters(), cfg.grad_clip)
+    run.optimizer.step()
+    run.scheduler.step()
+    run.step += 1
+    run.window_samples += len(chunk) * run.world
+    for k in ("loss", *TERMS, "edge_error_m"):
+        run.window[k] = run.window.get(k, 0.0) + float(terms[k].detach())
+    if run.step % cfg.log_every == 0 or run.step == run.total:
+        dt = time.perf_counter() - run.window_start
+        k_steps = cfg.log_every if run.step % cfg.log_every == 0 else (run.step % cfg.log_every)
+        line = {"step": run.step, "epoch": epoch, "lr": run.scheduler.get_last_lr()[0]}
+        line.update({k: v / max(k_steps, 1) for k, v in run.window.items()})
+        line["samples_per_s"] = run.window_samples / dt if dt > 0 else None
+        run.write(line)
+        run.window, run.window_start, run.window_samples = {}, time.perf_counter(), 0
+    if run.step % cfg.checkpoint_every == 0:
+        run.checkpoint("last.pt", epoch)
+    return float(terms["loss"].detach())
 
-    bar = tqdm(total=total, initial=step, desc="train", unit="step", disable=not show, file=sys.stderr)
-    stopped_at = step + cfg.stop_after if cfg.stop_after else None
-    window: dict[str, float] = {}
-    t_window, n_window = time.perf_counter(), 0
-    model.train()
-    epoch = step // steps_per_epoch
-    while step < total:
-        order = epoch_indices(weights, epoch_size, cfg.seed, epoch, len(cache))
-        first = step - epoch * steps_per_epoch
-        for b in range(first, steps_per_epoch):
-            if step >= total or (stopped_at is not None and step >= stopped_at):
-                break
-            chunk = order[b * per_step : (b + 1) * per_step][rank * cfg.batch_size : (rank + 1) * cfg.batch_size]
-            images, target, labels = cache.batch(chunk)
-            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp):
-                outputs = net(images.to(device, non_blocking=True), target.to(device))
-            terms = loss_fn({k: v.float() for k, v in outputs.items()}, _to(labels, device))
-            optimizer.zero_grad(set_to_none=True)
-            terms["loss"].backward()
-            if cfg.grad_clip:
-                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
-            optimizer.step()
-            scheduler.step()
-            step += 1
-            n_window += len(chunk) * world
-            for k in ("loss", *TERMS, "edge_error_m"):
-                window[k] = window.get(k, 0.0) + float(terms[k].detach())
-            bar.update(1)
-            bar.set_postfix(loss=f"{float(terms['loss'].detach()):.3f}")
-            if step % cfg.log_every == 0 or step == total:
-                dt = time.perf_counter() - t_window
-                k_steps = cfg.log_every if step % cfg.log_every == 0 else (step % cfg.log_every)
-                record = {"step": step, "epoch": epoch, "lr": scheduler.get_last_lr()[0]}
-                record.update({k: v / max(k_steps, 1) for k, v in window.items()})
-                record["samples_per_s"] = n_window / dt if dt > 0 else None
-                write(record)
-                window, t_window, n_window = {}, time.perf_counter(), 0
-            if step % cfg.checkpoint_every == 0:
-                checkpoint(out / "last.pt", epoch)
-        else:
+
+def _validate_and_keep_best(run: _Run, epoch: int) -> None:
+    """Validate (rank 0, with ``--val``), log it, and write ``best.pt`` when it is the best so far."""
+    if run.val_cache is None or run.rank != 0:
+        return
+    result = validate(run.model, run.loss_fn, run.val_cache, max(run.cfg.batch_size, 8), run.device)
+    run.write({"step": run.step, "epoch": epoch, "val": result})
+    if _score(result) > run.best:
+        run.best = _score(result)
+        run.checkpoint("best.pt", epoch)
+
+
+def _end_of_epoch(run: _Run, epoch: int) -> None:
+    """After the last step of an epoch (``epoch`` the next one's number): validate, keep the best, and
+    write ``last.pt`` with the validation's best so that a resume keeps it."""
+    if run.val_cache is not None and run.rank == 0:
+        _validate_and_keep_best(run, epoch)
+        run.checkpoint("last.pt", epoch)
+
+
+def train(
+    datasets: list[str],
+    out: str | os.PathLike,
+    model_cfg: ModelConfig,
+    cfg: TrainConfig,
+    *,
+    val: str | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: bool = True,
+    limit: int | None = None,
+) -> dict[str, Any]:
+    """Train and write the run folder; returns the summary that ``php train`` prints.
+
+    Epoch ``e`` is the steps ``e * steps_per_epoch`` on; its frames are :func:`epoch_indices`
+    of ``(seed, e)``, so a resumed run draws what an uninterrupted one would have.
+    """
+    out = Path(out)
+    run, resumed, start = _setup(datasets, out, model_cfg, cfg, val=val, resume=resume, overwrite=overwrite,
+                                 progress=progress, limit=limit)  # fmt: skip
+    _restore(run, resumed, start)
+    _open_folder(run, resume=resume, overwrite=overwrite)
+    cfg, per_step = run.cfg, run.per_step
+    show = progress and run.rank == 0
+    bar = tqdm(total=run.total, initial=run.step, desc="train", unit="step", disable=not show, file=sys.stderr)
+    stop = run.step + cfg.stop_after if cfg.stop_after else run.total
+    epoch, order, order_epoch = run.step // run.steps_per_epoch, None, None
+    run.window_start = time.perf_counter()
+    run.model.train()
+    while run.step < min(run.total, stop):
+        if order_epoch != epoch:
+            order, order_epoch = epoch_indices(run.weights, run.epoch_size, cfg.seed, epoch, len(run.cache)), epoch
+        b = run.step - epoch * run.steps_per_epoch
+        chunk = order[b * per_step : (b + 1) * per_step][run.rank * cfg.batch_size : (run.rank + 1) * cfg.batch_size]
+        loss = _step(run, chunk, epoch)
+        bar.update(1)
+        bar.set_postfix(loss=f"{loss:.3f}")
+        if run.step % run.steps_per_epoch == 0:
             epoch += 1
-            if val_cache is not None and rank == 0:
-                result = validate(model, loss_fn, val_cache, max(cfg.batch_size, 8), device)
-                write({"step": step, "epoch": epoch, "val": result})
-                if _score(result) > best:
-                    best = _score(result)
-                    checkpoint(out / "best.pt", epoch)
-                checkpoint(out / "last.pt", epoch)  # with the validation's best, so a resume keeps it
-            continue
-        break
+            _end_of_epoch(run, epoch)
     bar.close()
-    finished = step >= total
-    if finished and val_cache is not None and rank == 0 and step % steps_per_epoch:
-        result = validate(model, loss_fn, val_cache, max(cfg.batch_size, 8), device)
-        write({"step": step, "epoch": epoch, "val": result})
-        if _score(result) > best:
-            best = _score(result)
-            checkpoint(out / "best.pt", epoch)
-    checkpoint(out / "last.pt", epoch)
-    if val_cache is None or not (out / "best.pt").exists():
-        if rank == 0:
-            shutil.copyfile(out / "last.pt", out / "best.pt")
-    if world > 1:
+    finished = run.step >= run.total
+    if finished and run.step % run.steps_per_epoch:  # the run ends inside an epoch: validate its last steps too
+        _validate_and_keep_best(run, epoch)
+    run.checkpoint("last.pt", epoch)
+    return _end(run, finished)
+
+
+def _end(run: _Run, finished: bool) -> dict[str, Any]:
+    """Close the run (``best.pt`` is ``last.pt`` when no validation kept one; the DDP group ends;
+    ``curves.png``) and say what it did."""
+    if run.rank == 0 and (run.val_cache is None or not (run.out / "best.pt").exists()):
+        shutil.copyfile(run.out / "last.pt", run.out / "best.pt")
+    if run.world > 1:
         import torch.distributed as dist
 
         dist.barrier()
         dist.destroy_process_group()
-    if log is not None:
-        log.close()
+    if run.log is not None:
+        run.log.close()
         from php_cli.train.curves import draw_curves
 
-        draw_curves(out / "metrics.jsonl", out / "curves.png")
+        draw_curves(run.out / "metrics.jsonl", run.out / "curves.png")
     return {
-        "run": str(out),
-        "best": str(out / "best.pt"),
-        "last": str(out / "last.pt"),
-        "steps": step,
-        "total_steps": total,
+        "run": str(run.out),
+        "best": str(run.out / "best.pt"),
+        "last": str(run.out / "last.pt"),
+        "steps": run.step,
+        "total_steps": run.total,
         "finished": finished,
-        "frames": len(cache),
-        "preset": model_cfg.preset,
-        "best_score": best if math.isfinite(best) else None,
+        "frames": len(run.cache),
+        "preset": run.model_cfg.preset,
+        "best_score": run.best if math.isfinite(run.best) else None,
     }

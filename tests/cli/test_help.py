@@ -61,3 +61,9 @@ def test_train_preset_is_a_choice_and_eval_marks_agent_and_suite_required():
     text = " ".join(CliRunner().invoke(cli, ["eval", "--help"], terminal_width=200).output.split())
     for option in ("--agent php|privileged|autopilot", "--suite TEXT"):
         assert re.search(re.escape(option) + r" [^[]*\[required but with --open-loop or --merge\]", text), option
+
+
+def test_train_has_the_models_switches_as_flags():
+    text = " ".join(CliRunner().invoke(cli, ["train", "--help"], terminal_width=200).output.split())
+    assert "--hef / --no-hef hierarchical feature early fusion, model.hef" in text
+    assert "--tgp / --no-tgp target-guided planning, model.tgp" in text

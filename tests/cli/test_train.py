@@ -173,7 +173,7 @@ def test_resume_with_another_setting_is_refused_naming_the_key(data, tmp_path):
         (["--preset", "small"], "preset"),
         (["--seed", "7"], "seed"),
         (["--set", "model.loss.plan=2"], "model.loss.plan"),
-        (["--no-tgp"], "tgp"),
+        (["--no-tgp"], "model.tgp"),  # the flag is short for --set model.tgp=false
     ):
         r = run(data / "lab10", "-o", out, *TINY, *args, "--resume")
         one_line_error(r, str(out / "config.json"), f"the run has {key} = ", "--steps")
@@ -314,3 +314,29 @@ def test_run_files_are_written_with_the_users_umask(data, tmp_path):
     modes = {p.name: p.stat().st_mode & 0o777 for p in out.iterdir()}
     assert {"best.pt", "last.pt", "config.json"} <= set(modes)
     assert modes == dict.fromkeys(modes, 0o640), modes  # not mkstemp's 0600
+
+
+def test_hef_and_tgp_are_the_models_own_and_the_flags_set_them(data, tmp_path):
+    from php_cli.model.checkpoint import load_checkpoint
+    from php_cli.train.loop import TrainConfig
+
+    assert not hasattr(TrainConfig(), "hef") and not hasattr(TrainConfig(), "tgp")  # one place: ModelConfig
+    out = tmp_path / "run"
+    r = run(data / "lab10", "-o", out, *TINY, "--no-hef", "--set", "model.tgp=false", "--set", "model.hef=true")
+    assert r.exit_code == 0, r.output
+    model = load_checkpoint(out / "last.pt")["model_config"]
+    assert (model["hef"], model["tgp"]) == (False, False)  # a flag given overrides --set, as every flag does
+    train_config = json.loads((out / "config.json").read_text())["train_config"]
+    assert "hef" not in train_config and train_config["model"]["hef"] is False
+
+
+def test_a_run_whose_config_has_the_old_top_level_hef_and_tgp_resumes(data, tmp_path):
+    # config.json of runs made before hef / tgp were the model's alone held them beside model.hef / model.tgp
+    out = tmp_path / "run"
+    assert run(data / "lab10", "-o", out, *TINY).exit_code == 0
+    doc = json.loads((out / "config.json").read_text())
+    doc["train_config"].update(hef=True, tgp=True)
+    (out / "config.json").write_text(json.dumps(doc))
+    r = run(data / "lab10", "-o", out, *TINY, "--steps", "2", "--resume")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["steps"] == 2
