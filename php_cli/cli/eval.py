@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
-import json
 import shutil
 from pathlib import Path
 from typing import Any
@@ -24,111 +22,17 @@ from php_cli.cli.common import (
     workers_option,
 )
 from php_cli.cli.config import config_options, resolve_config
-from php_cli.dataset.format import DatasetError
+from php_cli.dataset.format import DatasetError, atomic_write_json
 from php_cli.drive.agents import AGENT_KINDS
 from php_cli.evaluate import closed_loop as cl
-from php_cli.evaluate.scoring import COUNTED_KINDS, summarise
+from php_cli.evaluate import run_folder as rf
+from php_cli.evaluate.run_folder import RunFolderError
 from php_cli.evaluate.suites import SuiteError, load_suite
 from php_cli.model.shipped import default_checkpoint
-
-SUMMARY_KEYS = ("DS", "RC", "IS", "routes", "suite_routes", "complete")
 
 
 def _checkpoint_path(value: str) -> str:
     return names_from_stdin("best", "a checkpoint path", "php train")[0] if value == "-" else value
-
-
-def checkpoint_identity(path: str) -> dict[str, Any]:
-    """Path, size and content hash of a checkpoint (resume and merge compare them)."""
-    p = Path(path)
-    digest = hashlib.sha256()
-    with p.open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return {"path": str(p.resolve()), "bytes": p.stat().st_size, "sha256": digest.hexdigest()[:16]}
-
-
-def _is_empty(out: Path) -> bool:
-    return not out.exists() or (out.is_dir() and not any(out.iterdir()))
-
-
-def _prepare_output(out: Path, identity: dict[str, Any], resume: bool, overwrite: bool) -> bool:
-    """Check OUT against the run; True when it must be replaced (nothing is changed here)."""
-    if out.exists() and not out.is_dir():
-        raise BadInput(f"-o/--output {out}: exists and is not a folder")
-    if _is_empty(out):
-        return False
-    if resume:
-        have = _read_run(out)
-        if _comparable(have) != _comparable(identity):
-            raise BadInput(f"{out}: holds a run of another suite, agent, checkpoint or config; --resume continues "
-                           "only the same run (use another folder or --overwrite)")  # fmt: skip
-        try:  # every record kept must read, before any route is driven
-            cl.load_records(out)
-        except ValueError as e:
-            raise BadInput(f"{e}; delete it to drive that route again, or start over with --overwrite") from None
-        return False
-    if overwrite:
-        return True
-    raise BadInput(f"{out}: not empty; use --resume to continue its run or --overwrite to replace it")
-
-
-def _read_run(out: Path) -> dict[str, Any]:
-    try:
-        run = json.loads((out / "run.json").read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise BadInput(f"{out / 'run.json'}: not a php eval run ({e.__class__.__name__}: {e})") from None
-    if not isinstance(run, dict) or run.get("format") != cl.RUN_FORMAT:
-        raise BadInput(f"{out / 'run.json'}: not a php eval run")
-    return run
-
-
-def _comparable(run: dict[str, Any]) -> dict[str, Any]:
-    """What two slices of one evaluation share (the suite's source path may differ between machines)."""
-    suite = {k: v for k, v in run["suite"].items() if k != "source"}
-    ckpt = {k: v for k, v in (run.get("checkpoint") or {}).items() if k != "path"}
-    agent = {k: v for k, v in run["agent"].items() if k not in ("checkpoint", "device")}  # slices may run anywhere
-    return {"suite": suite, "agent": agent, "checkpoint": ckpt, "config": run["config"]}
-
-
-def table(summary: dict[str, Any], title: str) -> str:
-    """The results table (per town and overall) and the infraction, end and latency lines."""
-    lines = [title, f"{'town':<16s} {'routes':>6s} {'DS':>7s} {'RC':>7s} {'IS':>6s}"]
-    for town, s in summary["towns"].items():
-        lines.append(f"{town:<16s} {s['routes']:6d} {s['DS']:7.2f} {s['RC']:7.2f} {s['IS']:6.3f}")
-    lines.append(f"{'all':<16s} {summary['routes']:6d} {summary['DS']:7.2f} {summary['RC']:7.2f} {summary['IS']:6.3f}")
-    inf = summary["infractions"]
-    lines.append("infractions: " + ", ".join(f"{k} {inf[k]}" for k in COUNTED_KINDS)
-                 + f"; off-lane/wrong-way {summary['lane_pct_mean']:.2f} % of distance (mean)")  # fmt: skip
-    lines.append("ends: " + ", ".join(f"{k} {v}" for k, v in summary["ends"].items()))
-    lat = summary["latency"]
-    if lat["mean_ms"]:
-        stages = ", ".join(f"{k} {v:.1f} ms" for k, v in lat["mean_ms"].items())
-        fps = f"{lat['fps']:.1f}" if lat["fps"] else "-"
-        lines.append(f"latency per agent step: {stages}; agent FPS {fps} (perception + interpreter + MPC)")
-    if not summary["complete"]:
-        lines.append(f"partial: {summary['routes']} of {summary['suite_routes']} routes")
-    return "\n".join(lines)
-
-
-def write_summary(out: Path, run: dict[str, Any], records: dict[int, dict[str, Any]]) -> dict[str, Any]:
-    """``summary.json`` and ``summary.png`` of every record in ``out``; the summary."""
-    from php_cli.evaluate.summary import save_summary_png
-
-    figures = summarise(list(records.values()), run["suite"]["routes"])
-    summary = {**{k: figures[k] for k in SUMMARY_KEYS}, "suite": run["suite"], "agent": run["agent"],
-               "checkpoint": run["checkpoint"], "config": run["config"],
-               **{k: v for k, v in figures.items() if k not in SUMMARY_KEYS}}  # fmt: skip
-    cl.write_json_atomic(out / "summary.json", summary)
-    save_summary_png(list(records.values()), out / "summary.png")
-    return summary
-
-
-def _result_line(out: Path, summary: dict[str, Any]) -> dict[str, Any]:
-    lat = summary["latency"]
-    return {"out": str(out), "summary": str(out / "summary.json"), "suite": summary["suite"]["name"],
-            "agent": summary["agent"]["kind"], **{k: summary[k] for k in SUMMARY_KEYS}, "fps": lat["fps"],
-            "wall_s": round(summary["wall_s"], 1)}  # fmt: skip
 
 
 def run_merge(dirs: tuple[str, ...], output: str | None, overwrite: bool) -> None:
@@ -137,33 +41,12 @@ def run_merge(dirs: tuple[str, ...], output: str | None, overwrite: bool) -> Non
     if len(dirs) < 1:
         raise BadInput("--merge: name the run folders to join (php eval --merge OUT1 OUT2 -o OUT)")
     out = Path(output)
-    runs = [(Path(d), _read_run(Path(d))) for d in dirs]
-    first = runs[0][1]
-    records: dict[int, dict[str, Any]] = {}
-    for d, run in runs:
-        if _comparable(run) != _comparable(first):
-            raise BadInput(f"{d}: another suite, agent, checkpoint or config than {runs[0][0]}; cannot merge")
-        try:
-            got = cl.load_records(d)
-        except ValueError as e:
-            raise BadInput(str(e)) from None
-        for i, rec in got.items():
-            if i in records and (records[i]["outcome"], records[i]["scores"]) != (rec["outcome"], rec["scores"]):
-                raise BadInput(f"{d}: route {i} differs from the same route in another folder")
-            records.setdefault(i, rec)
-    if out.resolve() in [d.resolve() for d, _ in runs]:
-        raise BadInput(f"-o/--output {out}: must not be one of the folders merged")
-    if not _is_empty(out):
-        if not overwrite:
-            raise BadInput(f"{out}: not empty; use --overwrite to replace it")
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
-    cl.write_json_atomic(out / "run.json", first)
-    for i, rec in records.items():
-        cl.write_json_atomic(cl.route_path(out, i), rec)
-    summary = write_summary(out, first, records)
-    click.echo(table(summary, f"merged {len(dirs)} runs: {summary['suite']['name']}"), err=True)
-    emit(_result_line(out, summary))
+    try:
+        summary = rf.merge_runs([Path(d) for d in dirs], out, overwrite)
+    except RunFolderError as e:
+        raise BadInput(str(e)) from None
+    click.echo(rf.table(summary, f"merged {len(dirs)} runs: {summary['suite']['name']}"), err=True)
+    emit(rf.result_line(out, summary))
 
 
 OPEN_LOOP_REPORT = "open_loop.json"
@@ -187,7 +70,7 @@ def run_open_loop_cli(
     out = Path(output) if output else None
     if out is not None and out.exists() and not out.is_dir():
         raise BadInput(f"-o/--output {out}: exists and is not a folder")
-    if out is not None and not _is_empty(out) and not overwrite:
+    if out is not None and not rf.is_empty(out) and not overwrite:
         raise BadInput(f"{out}: not empty; use --overwrite to replace it")
     try:
         predictor = Predictor.load(_checkpoint_path(default_checkpoint(checkpoint)), device=device, min_score=min_score)
@@ -202,7 +85,7 @@ def run_open_loop_cli(
             if overwrite and out.exists():
                 shutil.rmtree(out)
             out.mkdir(parents=True, exist_ok=True)
-            cl.write_json_atomic(report, result)
+            atomic_write_json(report, result)
         except OSError as e:
             raise BadInput(f"{e.filename or out}: cannot write the report ({e.strerror or e})") from None
         result = {"out": str(out), "report": str(report), **result}
@@ -316,41 +199,35 @@ def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, 
         indices = cl.parse_slice(routes_slice, len(suite.routes)) if routes_slice else list(range(len(suite.routes)))
     except ValueError as e:
         raise BadInput(str(e)) from None
-    ckpt_id = None
+    ckpt_id = state = None
     if agent_kind == "php":
-        from php_cli.model.checkpoint import load_checkpoint
-
-        try:
+        try:  # read once: a missing, truncated or foreign file fails here, before anything is written
             checkpoint = _checkpoint_path(default_checkpoint(checkpoint))
-            load_checkpoint(checkpoint)  # a missing, truncated or foreign file fails here, before anything is written
-            ckpt_id = checkpoint_identity(checkpoint)
+            state, ckpt_id = rf.read_checkpoint(checkpoint)
         except DatasetError as e:
             raise BadInput(str(e)) from None
-        except OSError as e:
-            raise BadInput(f"{checkpoint}: cannot read the checkpoint ({e.strerror or e})") from None
     elif checkpoint or min_score is not None or plan_fallback is not None:
         flag = "--checkpoint" if checkpoint else "--min-score" if min_score is not None else "--plan-fallback"
         raise BadInput(f"{flag}: only the php agent takes one, not {agent_kind}")
     spec = cl.AgentSpec(kind=agent_kind, checkpoint=checkpoint, device=device, hz=agent_hz, dlf=not no_dlf,
                         min_score=min_score, plan_fallback=plan_fallback or 0.0)  # fmt: skip
-    identity = cl.run_identity(suite, spec, config, ckpt_id)
+    identity = rf.run_identity(suite, spec, config, ckpt_id)
     out = Path(output)
-    replace = _prepare_output(out, identity, resume, overwrite)
     try:
-        agent = spec.make()
+        replace = rf.check_output(out, identity, resume, overwrite)
+    except RunFolderError as e:
+        raise BadInput(str(e)) from None
+    try:
+        agent = spec.make(state)
     except (DatasetError, ValueError) as e:  # a checkpoint the agent cannot use, or no such agent here
         raise BadInput(str(e)) from None
     try:
-        if replace:
-            shutil.rmtree(out)
-        out.mkdir(parents=True, exist_ok=True)
-        if not (out / "run.json").exists():
-            cl.write_json_atomic(out / "run.json", identity)
+        rf.start_run(out, identity, replace)
     except OSError as e:  # what check_output_place cannot foresee (a full disk, a read-only file system)
         raise BadInput(f"{e.filename or out}: cannot write the run folder ({e.strerror or e})") from None
     click.echo(f"eval: {agent_kind} on {suite.name} v{suite.version}, {len(indices)} routes -> {out}", err=True)
     cl.evaluate(suite, indices, out, spec=spec, config=config, agent=agent if workers == 1 else None,
                 workers=workers, record=record)  # fmt: skip
-    summary = write_summary(out, identity, cl.load_records(out))
-    click.echo(table(summary, f"{agent_kind} on {suite.name} (v{suite.version})"), err=True)
-    emit(_result_line(out, summary))
+    summary = rf.write_summary(out, identity, rf.load_records(out))
+    click.echo(rf.table(summary, f"{agent_kind} on {suite.name} (v{suite.version})"), err=True)
+    emit(rf.result_line(out, summary))

@@ -26,8 +26,10 @@ import json
 import os
 import re
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 import pyarrow as pa
@@ -220,20 +222,6 @@ def fsync_file(path: Path) -> None:
         os.close(fd)
 
 
-def new_file_mode() -> int:
-    """The mode ``open()`` gives a new file under the user's umask (``0o666 & ~umask``), for files
-    made by ``tempfile.mkstemp``, which are always 0600."""
-    try:  # Linux says it without changing it
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return 0o666 & ~int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
 def temp_name(path: Path) -> Path:
     """A hidden temporary name beside ``path`` that no reader mistakes for the real file."""
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
@@ -253,17 +241,32 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary name and ``os.replace``."""
+@contextmanager
+def atomic_file(path: str | os.PathLike) -> Iterator[BinaryIO]:
+    """A binary file to write ``path`` through: the temporary name :func:`temp_name` beside it
+    (made with ``open()``, so the user's umask sets its mode), synced and renamed over ``path`` when
+    the block ends; removed when the block raises, so ``path`` is the old file or the whole new one."""
     path = Path(path)
     tmp = temp_name(path)
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     fsync_dir(path.parent)
 
 
-def atomic_write_json(path: Path, obj: Any) -> None:
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary name and ``os.replace`` (:func:`atomic_file`)."""
+    with atomic_file(path) as f:
+        f.write(data)
+
+
+def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
+    """``obj`` (numpy values, paths and tuples allowed: :func:`to_jsonable`) as indented JSON at
+    ``path``, atomically; NaN and infinity are refused (they are not JSON)."""
     atomic_write_bytes(path, (json.dumps(to_jsonable(obj), indent=2, allow_nan=False) + "\n").encode())

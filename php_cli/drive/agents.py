@@ -236,6 +236,7 @@ def make_agent(
     kind: str,
     *,
     checkpoint: str | Path | None = None,
+    checkpoint_state: dict[str, Any] | None = None,
     device: str = "cpu",
     hz: float | None = None,
     dlf: bool = True,
@@ -247,6 +248,7 @@ def make_agent(
     """An agent of ``kind`` (``php`` | ``privileged`` | ``autopilot``).
 
     :param checkpoint: the php agent's checkpoint (``Predictor.load``; raises its ``CheckpointError``)
+    :param checkpoint_state: that checkpoint's dict when the caller has read it already (``load_checkpoint``)
     :param device: where the network runs
     :param hz: plans per second (at most the simulation's rate); None: every step
     :param dlf: late fusion on (Table IV row D) or off (row C)
@@ -272,7 +274,10 @@ def make_agent(
             raise ValueError("the php agent needs a checkpoint")
         from php_cli.model.inference import Predictor  # torch only for the agent that needs it
 
-        predictor = Predictor.load(checkpoint, device=device, min_score=min_score)
+        if checkpoint_state is not None:
+            predictor = Predictor.from_state(checkpoint_state, checkpoint, device=device, min_score=min_score)
+        else:
+            predictor = Predictor.load(checkpoint, device=device, min_score=min_score)
     elif min_score is not None:
         raise ValueError("min_score goes to the Predictor a ready predictor was built as (Predictor(..., min_score=))")
     return PhpAgent(predictor, cfg)

@@ -7,11 +7,10 @@ agent's latency per stage); :mod:`~php_cli.evaluate.scoring` turns records into 
 The detectors are the world's :class:`~php_cli.world.infractions.InfractionMonitor`;
 :class:`InfractionLog` only adds where each one happened and which actor was hit.
 
-A run folder holds ``run.json`` (agent, suite, config: what ``--resume`` and
-``--merge`` compare), ``routes/NNN.json`` (one record each, written atomically when its
-route ends) and, written by the CLI from the records alone, ``summary.json`` and
-``summary.png``. :func:`evaluate` runs the routes that have no record yet, in this
-process or in ``workers`` spawned processes.
+:func:`evaluate` drives the routes of a run folder (:mod:`~php_cli.evaluate.run_folder`:
+``run.json``, a record per route, the summary derived from the records) that have no
+record yet, in this process or in ``workers`` spawned processes, and writes each record
+atomically when its route ends.
 
 Progress on stderr: one line per finished route (:func:`progress_line`) and, inside a
 route, :class:`RouteProgress`: a tqdm bar over the route's metres on a terminal, else
@@ -21,11 +20,8 @@ route, :class:`RouteProgress`: a tqdm bar over the route's metres on a terminal,
 
 from __future__ import annotations
 
-import json
 import multiprocessing
-import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -35,8 +31,8 @@ from typing import Any, Protocol, TextIO
 import numpy as np
 
 from php_cli.dataset.config_io import ConfigError, config_from_dict
-from php_cli.dataset.format import new_file_mode
 from php_cli.evaluate import scoring
+from php_cli.evaluate.run_folder import FORMAT_VERSION, ROUTE_FORMAT, clean_temporaries, load_records, write_record
 from php_cli.evaluate.suites import RouteEntry, Suite
 from php_cli.world.geometry import bodies_overlap
 from php_cli.world.infractions import collision_kind
@@ -44,9 +40,6 @@ from php_cli.world.sim import Episode, EpisodeConfig
 from php_cli.world.towns import get_town
 from php_cli.world.traffic import TrafficConfig
 
-RUN_FORMAT = "php-eval-run"
-ROUTE_FORMAT = "php-eval-route"
-FORMAT_VERSION = 1
 PROGRESS_PERIOD_S = 15.0  # wall seconds between progress lines inside a route when stderr is no terminal [s]
 
 
@@ -73,12 +66,16 @@ class AgentSpec:
     min_score: float | None = None  # the php agent's lane existence cut-off; None: the checkpoint's
     plan_fallback: float = 0.0  # php agent: plan re-read at plan_prob >= this when it chains to <= 1 point; 0: off
 
-    def make(self) -> Agent:
-        """The agent (``php_cli.drive.agents.make_agent``; a bad checkpoint raises its CheckpointError)."""
+    def make(self, checkpoint_state: dict[str, Any] | None = None) -> Agent:
+        """The agent (``php_cli.drive.agents.make_agent``; a bad checkpoint raises its CheckpointError).
+
+        :param checkpoint_state: the checkpoint's dict when the caller has read it already (not read again)
+        """
         from php_cli.drive.agents import make_agent
 
-        return make_agent(self.kind, checkpoint=self.checkpoint, device=self.device, hz=self.hz, dlf=self.dlf,
-                          min_score=self.min_score, plan_fallback=self.plan_fallback)  # fmt: skip
+        return make_agent(self.kind, checkpoint=self.checkpoint, checkpoint_state=checkpoint_state,
+                          device=self.device, hz=self.hz, dlf=self.dlf, min_score=self.min_score,
+                          plan_fallback=self.plan_fallback)  # fmt: skip
 
 
 @dataclass
@@ -308,55 +305,6 @@ def route_progress_mode(progress: bool, workers: int, stream: TextIO | None = No
     return "bar" if workers == 1 and callable(isatty) and isatty() else "lines"
 
 
-# -- a run folder ---------------------------------------------------------------------
-
-
-def route_path(out: Path, index: int) -> Path:
-    return Path(out) / "routes" / f"{index:03d}.json"
-
-
-def write_json_atomic(path: Path, obj: Any) -> None:
-    """Write ``obj`` as JSON to ``path`` through a temporary file and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.fchmod(fd, new_file_mode())  # mkstemp's 0600 -> the user's umask, as open() gives
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=1)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def run_identity(suite: Suite, agent: AgentSpec, config: EvalConfig, checkpoint_id: dict | None) -> dict[str, Any]:
-    """``run.json``: what every slice of one evaluation shares."""
-    return {"format": RUN_FORMAT, "format_version": FORMAT_VERSION, "suite": suite.identity(),
-            "agent": asdict(agent), "checkpoint": checkpoint_id, "config": config.to_dict()}  # fmt: skip
-
-
-def load_records(out: Path) -> dict[int, dict[str, Any]]:
-    """The route records in ``out/routes`` by index (a record that does not parse raises ValueError)."""
-    records = {}
-    for p in sorted((Path(out) / "routes").glob("[0-9]*.json")):
-        try:
-            rec = json.loads(p.read_text())
-        except (OSError, json.JSONDecodeError) as e:
-            raise ValueError(f"{p}: not a readable route record ({e})") from None
-        if not isinstance(rec, dict) or rec.get("format") != ROUTE_FORMAT or "index" not in rec:
-            raise ValueError(f"{p}: not a php eval route record")
-        records[int(rec["index"])] = rec
-    return records
-
-
-def clean_temporaries(out: Path) -> None:
-    """Drop half-written files a killed run left behind."""
-    for p in (Path(out) / "routes").glob(".*.tmp"):
-        p.unlink(missing_ok=True)
-
-
 # -- many routes ----------------------------------------------------------------------
 
 _WORKER: dict[str, Any] = {}
@@ -409,7 +357,7 @@ def drive_and_write(
             shown.close()
         if recorder is not None:
             recorder.close()
-    write_json_atomic(route_path(out, entry.index), rec)
+    write_record(out, rec)
     return rec
 
 

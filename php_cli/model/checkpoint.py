@@ -10,14 +10,14 @@ in it loads with ``torch.load(weights_only=True)``: no pickled objects.
 
 from __future__ import annotations
 
+import io
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from php_cli.dataset.format import DatasetError, new_file_mode
+from php_cli.dataset.format import DatasetError, atomic_file
 
 FORMAT = "php-checkpoint/1"
 
@@ -27,32 +27,41 @@ class CheckpointError(DatasetError):
 
 
 def save_checkpoint(state: dict[str, Any], path: str | os.PathLike) -> Path:
-    """Write ``state`` to ``path`` atomically (temporary file in the same folder, then rename)."""
+    """Write ``state`` to ``path`` atomically (``dataset.format.atomic_file``: a temporary file in the
+    same folder, then a rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.fchmod(fd, new_file_mode())  # mkstemp's 0600 -> the user's umask, as open() gives
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save({"format": FORMAT, **state}, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_file(path) as f:
+        torch.save({"format": FORMAT, **state}, f)
     return path
 
 
 def load_checkpoint(path: str | os.PathLike, map_location: str | torch.device = "cpu") -> dict[str, Any]:
     """The checkpoint dict at ``path``; :class:`CheckpointError` when it is not a whole php checkpoint."""
+    return checkpoint_from_bytes(read_checkpoint_bytes(path), path, map_location)
+
+
+def read_checkpoint_bytes(path: str | os.PathLike) -> bytes:
+    """The bytes of the checkpoint file at ``path`` (:class:`CheckpointError` when there is none)."""
     path = Path(path)
     if not path.exists():
         raise CheckpointError(path, "no such checkpoint file")
     if not path.is_file():
         raise CheckpointError(path, "is not a file (expected a .pt checkpoint)")
     try:
-        state = torch.load(path, map_location=map_location, weights_only=True)
+        return path.read_bytes()
+    except OSError as e:
+        raise CheckpointError(path, f"cannot read the checkpoint ({e.strerror or e})") from e
+
+
+def checkpoint_from_bytes(
+    data: bytes, path: str | os.PathLike, map_location: str | torch.device = "cpu"
+) -> dict[str, Any]:
+    """The checkpoint dict of a file's ``data`` (read from ``path``, which messages name), checked as
+    :func:`load_checkpoint` checks it."""
+    path = Path(path)
+    try:
+        state = torch.load(io.BytesIO(data), map_location=map_location, weights_only=True)
     except Exception as e:  # torch raises RuntimeError, EOFError, UnpicklingError, ... for bad files
         raise CheckpointError(path, f"not a readable checkpoint (corrupt or truncated: {type(e).__name__})") from e
     if not isinstance(state, dict) or state.get("format") != FORMAT:

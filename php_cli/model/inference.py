@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -79,8 +80,14 @@ class Predictor:
     def load(path: str | os.PathLike, device: str = "cpu", min_score: float | None = None) -> Predictor:
         """The checkpoint's network, ready to predict (``min_score``: see :class:`Predictor`).
         Raises :class:`CheckpointError` on a bad file."""
+        return Predictor.from_state(load_checkpoint(path), path, device, min_score)
+
+    @staticmethod
+    def from_state(
+        state: dict[str, Any], path: str | os.PathLike, device: str = "cpu", min_score: float | None = None
+    ) -> Predictor:
+        """The network of a checkpoint already read from ``path`` (``load_checkpoint``'s dict)."""
         path = Path(path)
-        state = load_checkpoint(path)
         try:
             cfg = ModelConfig.from_dict(dict(state["model_config"]))
             label_config = LabelConfig.from_dict(dict(state["label_config"]))

@@ -288,3 +288,35 @@ def test_run_files_are_written_with_the_users_umask(suite, tmp_path):
     modes = {str(p.relative_to(out)): p.stat().st_mode & 0o777 for p in out.rglob("*") if p.is_file()}
     assert {"run.json", "routes/000.json", "summary.json"} <= set(modes)
     assert modes == dict.fromkeys(modes, 0o640), modes  # not mkstemp's 0600
+
+
+def test_the_php_agent_reads_its_checkpoint_once(suite, tmp_path, monkeypatch):
+    # the run's identity (size and hash) and the network both come from one read of the file
+    import builtins
+    import io
+
+    from php_cli.label.config import LabelConfig
+    from php_cli.model.checkpoint import save_checkpoint
+    from php_cli.model.inference import Predictor
+    from php_cli.sensors.camera import CameraRig
+
+    net = Predictor.untrained("tiny", LabelConfig())
+    state = {"model": net.model.state_dict(), "model_config": net.config.to_dict(),
+             "label_config": net.label_config.to_dict(), "camera_rig": CameraRig.default(width=64, height=48).to_dict()}  # fmt: skip
+    ckpt = save_checkpoint(state, tmp_path / "best.pt")
+    opened = []
+    for module in (builtins, io):
+        real = module.open
+
+        def counting(file, *args, real=real, **kwargs):
+            if isinstance(file, (str, os.PathLike)) and Path(file).resolve() == ckpt.resolve():
+                opened.append(args[0] if args else kwargs.get("mode", "r"))
+            return real(file, *args, **kwargs)
+
+        monkeypatch.setattr(module, "open", counting)
+    out = tmp_path / "run"
+    doc = result_of(run("--agent", "php", "--checkpoint", ckpt, "--suite", suite, "--routes", "0:1", "-o", out,
+                        "--device", "cpu", *FAST))  # fmt: skip
+    assert doc["routes"] == 1 and opened == ["rb"]
+    run_json = json.loads((out / "run.json").read_text())
+    assert run_json["checkpoint"]["bytes"] == ckpt.stat().st_size

@@ -118,3 +118,27 @@ def test_schema_difference():
     c = fmt.features_from_schema(pa.schema([("y", pa.float32()), ("x", pa.int32())]))
     assert fmt.schema_difference(c, a) == "columns are in another order"
     assert fmt.schema_difference(fmt.features_from_schema(pa.schema([("x", pa.int32())])), a) == "missing column 'y'"
+
+
+def test_atomic_file_replaces_the_whole_file_or_leaves_the_old_one(tmp_path):
+    import os
+
+    from php_cli.dataset.format import atomic_file, atomic_write_json
+
+    path = tmp_path / "x.bin"
+    path.write_bytes(b"old")
+    with pytest.raises(RuntimeError):
+        with atomic_file(path) as f:
+            f.write(b"half")
+            raise RuntimeError("killed")
+    assert path.read_bytes() == b"old" and sorted(p.name for p in tmp_path.iterdir()) == ["x.bin"]
+    old = os.umask(0o027)
+    try:
+        atomic_write_json(tmp_path / "y.json", {"a": (1, 2)})
+    finally:
+        os.umask(old)
+    assert (tmp_path / "y.json").read_text() == '{\n  "a": [\n    1,\n    2\n  ]\n}\n'
+    assert (tmp_path / "y.json").stat().st_mode & 0o777 == 0o640  # the user's umask
+    with pytest.raises(ValueError):
+        atomic_write_json(tmp_path / "z.json", {"a": float("nan")})  # not JSON
+    assert not (tmp_path / "z.json").exists()
