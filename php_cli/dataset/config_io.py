@@ -18,6 +18,7 @@ so a flag and a file entry are read by the same code.
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from typing import Any
@@ -107,7 +108,7 @@ def convert_value(hint: Any, value: Any, key: str, text: bool = False) -> Any:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(key, f"must be a number, not {value!r}")
         if hint is int:
-            if value != int(value):
+            if not math.isfinite(value) or value != int(value):  # int(nan) and int(inf) raise, naming no key
                 raise ConfigError(key, f"must be a whole number, not {value!r}")
             return int(value)
         return float(value)

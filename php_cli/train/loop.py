@@ -77,7 +77,9 @@ class TrainConfig:
     amp: bool = True  # bfloat16 autocast on CUDA (ignored on CPU)
     stop_after: int = 0  # end this process after this many steps, as if interrupted (0: run to the end)
     init: str = ""  # a checkpoint whose weights (and network config) start the run: fine-tuning ("" = from scratch)
-    cameras: list[str] = field(default_factory=list)  # cameras the network reads ([]: every camera of the datasets)
+    cameras: list[str] = field(  # cameras the network reads
+        default_factory=list, metadata={"default_help": "every camera of the datasets", "metavar": "NAME,..."}
+    )
     model: ModelConfig = field(default_factory=ModelConfig)  # the preset's, with --set model.KEY=VALUE over it
 
     def validate(self) -> TrainConfig:

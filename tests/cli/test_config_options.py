@@ -110,6 +110,8 @@ def test_nested_field_via_set():
 BAD = [
     (["--steps", "many"], "--steps: must be a number, not 'many'"),
     (["--steps", "2.5"], "--steps: must be a whole number, not 2.5"),
+    (["--steps", "nan"], "--steps: must be a whole number, not nan"),
+    (["--set", "steps=NaN"], "--set steps: must be a whole number, not nan"),
     (["--steps", "0"], "--steps: must be at least 1, not 0"),
     (["--box", "1,2,3"], "--box: must be 4 values, not 3 ('1,2,3')"),
     (["--box", "a,b,c,d"], "--box: must be a number, not 'a'"),

@@ -14,6 +14,7 @@ import pytest
 from click.testing import CliRunner
 
 from php_cli.cli.main import cli
+from tests.cli.helpers import one_error_line
 from tests.cli.places import unwritable_folder
 from tests.evaluate.suite_helpers import write_tiny_suite
 
@@ -121,13 +122,6 @@ def bad_suite(tmp_path, edit, name: str) -> Path:
     return path
 
 
-def one_line_error(result, *parts: str) -> None:
-    assert result.exit_code == 2, result.output
-    assert result.stderr.startswith("Error: ") and result.stderr.count("\n") == 1, result.stderr
-    for part in parts:
-        assert part in result.stderr
-
-
 def test_bad_input_is_one_line_and_writes_nothing(suite, tmp_path, monkeypatch):
     from php_cli.model import shipped
 
@@ -153,19 +147,19 @@ def test_bad_input_is_one_line_and_writes_nothing(suite, tmp_path, monkeypatch):
         (["--agent", "php", "--plan-fallback", "0", "--suite", suite], "--plan-fallback: must lie strictly between"),
     ]  # fmt: skip
     for args, message in cases:
-        one_line_error(run(*args, "-o", out), message)
+        one_error_line(run(*args, "-o", out), message)
         assert not out.exists(), args
-    one_line_error(run("--agent", "autopilot", "--suite", suite), "-o/--output: missing")
+    one_error_line(run("--agent", "autopilot", "--suite", suite), "-o/--output: missing")
 
 
 def test_a_corrupt_checkpoint_is_refused(suite, tmp_path):
     ckpt = tmp_path / "model.pt"
     ckpt.write_bytes(b"not a checkpoint at all")
-    one_line_error(run("--agent", "php", "--checkpoint", ckpt, "--suite", suite, "-o", tmp_path / "out"),
+    one_error_line(run("--agent", "php", "--checkpoint", ckpt, "--suite", suite, "-o", tmp_path / "out"),
                    str(ckpt))  # fmt: skip
     assert not (tmp_path / "out").exists()
     line = json.dumps({"run": "r", "best": str(tmp_path / "gone.pt")}) + "\n"  # php train's line, stale
-    one_line_error(run("--agent", "php", "--checkpoint", "-", "--suite", suite, "-o", tmp_path / "out", input=line),
+    one_error_line(run("--agent", "php", "--checkpoint", "-", "--suite", suite, "-o", tmp_path / "out", input=line),
                    "gone.pt")  # fmt: skip
 
 
@@ -173,26 +167,26 @@ def test_a_folder_holding_another_run_is_left_alone(whole, suite, tmp_path):
     out = tmp_path / "busy"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
-    one_line_error(autopilot(suite, out), "not empty", "--resume", "--overwrite")
+    one_error_line(autopilot(suite, out), "not empty", "--resume", "--overwrite")
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
     # --resume of a run with another config
-    one_line_error(run("--agent", "autopilot", "--suite", suite, "-o", whole, "--resume"), "another suite")
+    one_error_line(run("--agent", "autopilot", "--suite", suite, "-o", whole, "--resume"), "another suite")
     assert scores(whole)["routes"] == 2
 
 
 def test_merge_refuses_runs_of_different_suites(whole, tmp_path):
     other = write_tiny_suite(tmp_path / "one.json", n=1)
     result_of(run("--agent", "autopilot", "--suite", other, "-o", tmp_path / "x", *FAST))
-    one_line_error(run("--merge", whole, tmp_path / "x", "-o", tmp_path / "m"), "cannot merge")
+    one_error_line(run("--merge", whole, tmp_path / "x", "-o", tmp_path / "m"), "cannot merge")
     assert not (tmp_path / "m").exists()
-    one_line_error(run("--merge", whole), "-o/--output")
+    one_error_line(run("--merge", whole), "-o/--output")
 
 
 def test_open_loop_without_a_checkpoint_takes_the_shipped_model_and_says_when_it_is_missing(tmp_path, monkeypatch):
     from php_cli.model import shipped
 
     monkeypatch.setattr(shipped, "shipped_path", lambda: tmp_path / "models" / "php-small.pt")
-    one_line_error(run("--open-loop", tmp_path), "no --checkpoint given and the shipped model is not there")
+    one_error_line(run("--open-loop", tmp_path), "no --checkpoint given and the shipped model is not there")
 
 
 def test_min_score_reaches_the_php_agents_predictor(tmp_path):
@@ -213,14 +207,14 @@ def test_min_score_reaches_the_php_agents_predictor(tmp_path):
 
 def test_an_output_under_a_file_is_one_error_line(suite, tmp_path):
     (tmp_path / "afile").write_text("")
-    one_line_error(autopilot(suite, tmp_path / "afile" / "run"), "afile is a file, not a folder")
+    one_error_line(autopilot(suite, tmp_path / "afile" / "run"), "afile is a file, not a folder")
     assert (tmp_path / "afile").read_text() == ""
 
 
 def test_an_output_in_an_unwritable_folder_is_one_error_line(suite, tmp_path, monkeypatch):
     ro = unwritable_folder(tmp_path / "ro", monkeypatch)
     try:
-        one_line_error(autopilot(suite, ro / "run"), "cannot write in", "permission denied")
+        one_error_line(autopilot(suite, ro / "run"), "cannot write in", "permission denied")
         assert list(ro.iterdir()) == []
     finally:
         ro.chmod(0o755)
@@ -235,7 +229,7 @@ def test_resume_over_a_corrupt_route_record_is_one_line_naming_it(whole, suite, 
     for damage in ("{not json", '{"format": "something else"}'):
         record.write_text(damage)
         before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
-        one_line_error(autopilot(suite, out, "--resume"), f"{record}: not", "delete it", "--overwrite")
+        one_error_line(autopilot(suite, out, "--resume"), f"{record}: not", "delete it", "--overwrite")
         assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
 
 
@@ -243,12 +237,12 @@ def test_a_device_that_is_not_there_is_one_line(suite, tmp_path, monkeypatch):
     import torch
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)  # a CPU-only torch
-    one_line_error(run("--open-loop", tmp_path, "--checkpoint", "c.pt", "--device", "tpu"),
+    one_error_line(run("--open-loop", tmp_path, "--checkpoint", "c.pt", "--device", "tpu"),
                    "--device: must be cpu, cuda, cuda:N or auto, not 'tpu'")  # fmt: skip
-    one_line_error(run("--open-loop", tmp_path, "--checkpoint", "c.pt", "--device", "cuda:1"),
+    one_error_line(run("--open-loop", tmp_path, "--checkpoint", "c.pt", "--device", "cuda:1"),
                    "--device cuda:1: no CUDA device is available")  # fmt: skip
     out = tmp_path / "out"
-    one_line_error(run("--agent", "php", "--checkpoint", "c.pt", "--suite", suite, "-o", out, "--device", "cuda:1"),
+    one_error_line(run("--agent", "php", "--checkpoint", "c.pt", "--suite", suite, "-o", out, "--device", "cuda:1"),
                    "--device cuda:1: no CUDA device is available")  # fmt: skip
     assert not out.exists()
 
@@ -274,7 +268,7 @@ def test_open_loop_writes_its_report_to_the_output_folder(tmp_path):
     assert line["out"] == str(out) and line["report"] == str(out / "open_loop.json")
     report = json.loads((out / "open_loop.json").read_text())
     assert report == {k: v for k, v in line.items() if k not in ("out", "report")}
-    one_line_error(run(*args), f"{out}: not empty; use --overwrite")
+    one_error_line(run(*args), f"{out}: not empty; use --overwrite")
     assert run(*args, "--overwrite").exit_code == 0
 
 

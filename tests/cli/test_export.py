@@ -15,6 +15,7 @@ from php_cli.export import read_double_edges
 from php_cli.label.config import LabelConfig
 from php_cli.model.checkpoint import save_checkpoint
 from php_cli.sensors.camera import CameraRig
+from tests.cli.helpers import one_error_line
 from tests.cli.places import unwritable_folder
 from tests.export.helpers import build_datasets
 
@@ -23,11 +24,6 @@ ROOT = Path(__file__).parents[2]
 
 def run(*args, input=None):
     return CliRunner().invoke(cli, ["export", *map(str, args)], input=input)
-
-
-def one_error(result, message: str) -> None:
-    assert result.exit_code == 2, result.output
-    assert result.stdout == "" and result.stderr == f"Error: {message}\n"
 
 
 @pytest.fixture(scope="module")
@@ -132,7 +128,7 @@ def test_bad_input_is_one_error_line_and_writes_nothing(raw, labelled, checkpoin
         ([labelled, "--ground-truth", "--device", "tpu", "-o", out], "--device: must be cpu, cuda, cuda:N or auto, not 'tpu'"),
     ]  # fmt: skip
     for args, message in cases:
-        one_error(run(*args), message)
+        one_error_line(run(*args), whole=message)
     corrupt = tmp_path / "corrupt.pt"
     corrupt.write_bytes(checkpoint.read_bytes()[:100])
     result = run(labelled, "--checkpoint", corrupt, "-o", out)
@@ -150,15 +146,18 @@ def test_bad_input_is_one_error_line_and_writes_nothing(raw, labelled, checkpoin
     assert sorted(p.name for p in tmp_path.iterdir()) == ["corrupt.pt", "nd10.pt"]
     out.mkdir()
     (out / "x").write_text("")
-    one_error(run(labelled, "--ground-truth", "-o", out), f"{out}: is not empty; add --overwrite to replace it")
+    one_error_line(
+        run(labelled, "--ground-truth", "-o", out), whole=f"{out}: is not empty; add --overwrite to replace it"
+    )
     assert [p.name for p in out.iterdir()] == ["x"]
 
 
 def test_an_output_under_a_file_is_one_error_line(labelled, tmp_path):
     (tmp_path / "afile").write_text("")
     out = tmp_path / "afile" / "x"
-    one_error(
-        run(labelled, "--ground-truth", "-o", out), f"-o/--output {out}: {tmp_path / 'afile'} is a file, not a folder"
+    one_error_line(
+        run(labelled, "--ground-truth", "-o", out),
+        whole=f"-o/--output {out}: {tmp_path / 'afile'} is a file, not a folder",
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
 
@@ -166,9 +165,9 @@ def test_an_output_under_a_file_is_one_error_line(labelled, tmp_path):
 def test_an_output_in_an_unwritable_folder_is_one_error_line(labelled, tmp_path, monkeypatch):
     ro = unwritable_folder(tmp_path / "ro", monkeypatch)
     try:
-        one_error(
+        one_error_line(
             run(labelled, "--ground-truth", "-o", ro / "x"),
-            f"-o/--output {ro / 'x'}: cannot write in {ro} (permission denied)",
+            whole=f"-o/--output {ro / 'x'}: cannot write in {ro} (permission denied)",
         )
         assert list(ro.iterdir()) == []
     finally:
@@ -180,8 +179,8 @@ def test_a_cuda_device_that_is_not_there_is_one_line(labelled, checkpoint, tmp_p
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)  # a CPU-only torch
     out = tmp_path / "out"
-    one_error(run(labelled, "--checkpoint", checkpoint, "-o", out, "--device", "cuda:1"),
-              "--device cuda:1: no CUDA device is available here; use --device cpu or auto")  # fmt: skip
+    one_error_line(run(labelled, "--checkpoint", checkpoint, "-o", out, "--device", "cuda:1"),
+                   whole="--device cuda:1: no CUDA device is available here; use --device cpu or auto")  # fmt: skip
     assert not out.exists()
 
 
@@ -209,8 +208,8 @@ def test_dash_reads_the_dataset_from_stdin(labelled, checkpoint):
     result = run("-", "--ground-truth", "--episodes", "0", "-o", "-", input=line)
     assert result.exit_code == 0, result.output
     assert {json.loads(doc)["frame"]["dataset"] for doc in result.stdout.splitlines()} == {str(labelled)}
-    one_error(run("-", "--checkpoint", "-", "-o", "-", input=line),
-              "DATASET and --checkpoint: only one of them can be - (stdin holds one line to read)")  # fmt: skip
+    one_error_line(run("-", "--checkpoint", "-", "-o", "-", input=line),
+                   whole="DATASET and --checkpoint: only one of them can be - (stdin holds one line to read)")  # fmt: skip
 
 
 def test_timestamps_are_rounded_to_the_frame_period(labelled, monkeypatch):

@@ -22,6 +22,7 @@ from php_cli.dataset.reader import Dataset
 from php_cli.gen import run as gen_run
 from php_cli.gen.config import GenConfig
 from php_cli.gen.schema import RAW_FRAME_SCHEMA
+from tests.cli.helpers import one_error_line
 
 SMALL = ["--towns", "figure8,roundabout_town", "--episodes", "2", "--frames", "3", "--image-size", "32"]
 
@@ -226,16 +227,14 @@ def test_bad_input_is_one_error_line_and_writes_nothing(tmp_path, no_simulation)
         (["--config", tmp_path / "missing.json"], f"{tmp_path / 'missing.json'}: cannot read the config file"),
         (["--set", "traffic.max_carz=3"], "--set: unknown key 'traffic.max_carz'; known keys: clear_after, "),
         (["--set", "pedestrians=maybe"], "--set pedestrians: must be true or false, not 'maybe'"),
+        (["--set", "traffic.max_cars=NaN"], "--set traffic.max_cars: must be a whole number, not nan"),
+        (["--set", "traffic.max_cars=Infinity"], "--set traffic.max_cars: must be a whole number, not inf"),
         (["--config", bad_value, "--set", "traffic.radius=-"], f"{bad_value}: traffic.max_cars: must be a number"),
         (["--workers", "0"], "--workers: must be at least 1, not 0"),
         (["--workers", "two"], "--workers: must be a number, not 'two'"),
     ]
     for args, message in cases:
-        result = gen(*args, "-o", out)
-        assert result.exit_code == 2, (args, result.output)
-        assert result.stderr.startswith(f"Error: {message}"), (args, result.stderr)
-        assert result.stderr.count("\n") == 1, result.stderr
-        assert result.stdout == ""
+        assert one_error_line(gen(*args, "-o", out)).startswith(message), args
         assert not out.exists()
     missing = gen("--frames", "2")
     assert missing.exit_code == 2 and missing.stderr == "Error: -o/--output: missing; name the output dataset folder\n"

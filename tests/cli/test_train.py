@@ -10,6 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from php_cli.cli.main import cli
+from tests.cli.helpers import one_error_line
 from tests.cli.places import unwritable_folder
 from tests.label.raw_fixture import write_raw
 
@@ -29,15 +30,6 @@ def data(tmp_path_factory):
 
 def run(*args, input=None):
     return CliRunner().invoke(cli, ["train", *map(str, args)], input=input)
-
-
-def one_line_error(result, *words):
-    assert result.exit_code == 2, result.output
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("Error: "), result.stderr
-    for w in words:
-        assert w in lines[0], (w, lines[0])
-    assert result.stdout == ""
 
 
 def error_after_bars(result, *words):
@@ -69,16 +61,16 @@ def test_trains_one_step_from_stdin_and_prints_one_json_line(data, tmp_path):
 
 def test_a_raw_dataset_is_refused(data, tmp_path):
     out = tmp_path / "run"
-    one_line_error(run(data / "raw", "-o", out, *TINY), str(data / "raw"), "labelled")
+    one_error_line(run(data / "raw", "-o", out, *TINY), str(data / "raw"), "labelled")
     assert not out.exists()
 
 
 def test_datasets_with_other_double_edge_sizes_are_refused(data, tmp_path):
     out = tmp_path / "run"
     fit = f"does not fit {data / 'lab10'}: N_d x N_p 10x10 vs the network's 30x20"
-    one_line_error(run(data / "lab", data / "lab10", "-o", out, *TINY), f"the network for {data / 'lab'}: {fit}")
-    one_line_error(run(data / "lab", "--val", data / "lab10", "-o", out, *TINY), fit)  # the validation set too
-    one_line_error(run(data / "lab", "-o", out, *TINY, "--set", "cameras=front,top"), "no camera(s) top, which")
+    one_error_line(run(data / "lab", data / "lab10", "-o", out, *TINY), f"the network for {data / 'lab'}: {fit}")
+    one_error_line(run(data / "lab", "--val", data / "lab10", "-o", out, *TINY), fit)  # the validation set too
+    one_error_line(run(data / "lab", "-o", out, *TINY, "--set", "cameras=front,top"), "no camera(s) top, which")
     assert not out.exists()
 
 
@@ -94,7 +86,7 @@ def test_datasets_with_other_double_edge_sizes_are_refused(data, tmp_path):
 )
 def test_bad_options_are_one_line_errors(data, tmp_path, args, words):
     out = tmp_path / "run"
-    one_line_error(run(data / "lab10", "-o", out, "--steps", "1", *args), *words)
+    one_error_line(run(data / "lab10", "-o", out, "--steps", "1", *args), *words)
     assert not out.exists()
 
 
@@ -105,21 +97,21 @@ def test_resume_refuses_a_corrupt_or_truncated_checkpoint_and_changes_nothing(da
     for damaged in (b"not a checkpoint", good[: len(good) // 2]):
         (out / "last.pt").write_bytes(damaged)
         before = {p.name: p.read_bytes() for p in out.iterdir()}
-        one_line_error(run(data / "lab10", "-o", out, *TINY, "--resume"), "last.pt")
+        one_error_line(run(data / "lab10", "-o", out, *TINY, "--resume"), "last.pt")
         assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
 def test_resume_refuses_a_checkpoint_of_other_double_edge_sizes(data, tmp_path):
     out = tmp_path / "run"
     assert run(data / "lab10", "-o", out, *TINY).exit_code == 0
-    one_line_error(run(data / "lab", "-o", out, *TINY, "--resume"), "10x10", "30x20")
+    one_error_line(run(data / "lab", "-o", out, *TINY, "--resume"), "10x10", "30x20")
 
 
 def test_a_non_empty_run_folder_needs_overwrite(data, tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     (out / "notes.txt").write_text("keep me")
-    one_line_error(run(data / "lab10", "-o", out, *TINY), "--overwrite")
+    one_error_line(run(data / "lab10", "-o", out, *TINY), "--overwrite")
     assert (out / "notes.txt").read_text() == "keep me"
 
 
@@ -153,10 +145,10 @@ def test_init_refuses_a_bad_or_unfitting_checkpoint_and_writes_nothing(data, tmp
     bad = tmp_path / "bad.pt"
     bad.write_bytes((first / "last.pt").read_bytes()[:1000])
     out = tmp_path / "run"
-    one_line_error(run(data / "lab10", "-o", out, *TINY, "--init", bad), str(bad), "truncated")
-    one_line_error(run(data / "lab", "-o", out, *TINY, "--init", first / "last.pt"), "10x10", "30x20")
-    one_line_error(run(data / "lab10", "-o", out, *TINY, "--no-hef", "--init", first / "last.pt"), "hef on")
-    one_line_error(run(data / "lab10", "-o", out, *TINY, "--init", tmp_path / "none.pt"), "none.pt", "no such")
+    one_error_line(run(data / "lab10", "-o", out, *TINY, "--init", bad), str(bad), "truncated")
+    one_error_line(run(data / "lab", "-o", out, *TINY, "--init", first / "last.pt"), "10x10", "30x20")
+    one_error_line(run(data / "lab10", "-o", out, *TINY, "--no-hef", "--init", first / "last.pt"), "hef on")
+    one_error_line(run(data / "lab10", "-o", out, *TINY, "--init", tmp_path / "none.pt"), "none.pt", "no such")
     assert not out.exists()
 
 
@@ -176,7 +168,7 @@ def test_resume_with_another_setting_is_refused_naming_the_key(data, tmp_path):
         (["--no-tgp"], "model.tgp"),  # the flag is short for --set model.tgp=false
     ):
         r = run(data / "lab10", "-o", out, *TINY, *args, "--resume")
-        one_line_error(r, str(out / "config.json"), f"the run has {key} = ", "--steps")
+        one_error_line(r, str(out / "config.json"), f"the run has {key} = ", "--steps")
         assert _files(out) == before
     # what may change: the length of the run, logging, saving, threads, the device
     r = run(data / "lab10", "-o", out, *TINY, "--steps", "2", "--log-every", "1", "--checkpoint-every", "5",
@@ -236,7 +228,7 @@ def test_a_non_finite_number_is_refused_before_anything_is_written(data, tmp_pat
         (["--set", "model.loss.plan=Infinity"], "--set model.loss.plan"),
         (["--config", config], f"{config}: grad_clip"),
     ):
-        one_line_error(run(data / "lab10", "-o", out, *TINY, *args), f"{where}: must be a finite number")
+        one_error_line(run(data / "lab10", "-o", out, *TINY, *args), f"{where}: must be a finite number")
         assert not out.exists()
 
 
@@ -257,14 +249,14 @@ def test_train_config_validate_refuses_non_finite_numbers_by_key():
 
 def test_an_output_under_a_file_is_one_error_line(data, tmp_path):
     (tmp_path / "afile").write_text("")
-    one_line_error(run(data / "lab10", "-o", tmp_path / "afile" / "run", *TINY), "afile is a file, not a folder")
+    one_error_line(run(data / "lab10", "-o", tmp_path / "afile" / "run", *TINY), "afile is a file, not a folder")
     assert (tmp_path / "afile").read_text() == ""
 
 
 def test_an_output_in_an_unwritable_folder_is_one_error_line(data, tmp_path, monkeypatch):
     ro = unwritable_folder(tmp_path / "ro", monkeypatch)
     try:
-        one_line_error(run(data / "lab10", "-o", ro / "run", *TINY), "cannot write in", "permission denied")
+        one_error_line(run(data / "lab10", "-o", ro / "run", *TINY), "cannot write in", "permission denied")
         assert list(ro.iterdir()) == []
     finally:
         ro.chmod(0o755)
@@ -275,17 +267,17 @@ def test_a_cuda_device_that_is_not_there_is_one_line(data, tmp_path, monkeypatch
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)  # a CPU-only torch
     out = tmp_path / "run"
-    one_line_error(run(data / "lab10", "-o", out, *TINY, "--device", "cuda:1"), "--device cuda:1: no CUDA device")
-    one_line_error(run(data / "lab10", "-o", out, *TINY, "--device", "tpu"), "--device: must be cpu, cuda, cuda:N")
+    one_error_line(run(data / "lab10", "-o", out, *TINY, "--device", "cuda:1"), "--device cuda:1: no CUDA device")
+    one_error_line(run(data / "lab10", "-o", out, *TINY, "--device", "tpu"), "--device: must be cpu, cuda, cuda:N")
     assert not out.exists()
 
 
 def test_checkpoint_every_and_log_every_zero_name_their_own_option(data, tmp_path):
     out = tmp_path / "run"
-    one_line_error(
+    one_error_line(
         run(data / "lab10", "-o", out, *TINY, "--checkpoint-every", "0"), "--checkpoint-every: must be at least 1"
     )
-    one_line_error(run(data / "lab10", "-o", out, *TINY, "--log-every", "0"), "--log-every: must be at least 1")
+    one_error_line(run(data / "lab10", "-o", out, *TINY, "--log-every", "0"), "--log-every: must be at least 1")
     assert not out.exists()
 
 
