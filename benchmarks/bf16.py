@@ -14,12 +14,10 @@ oneDNN and MKL fall back to slow paths (``aten::_slow_conv2d_*``, bf16 GEMM emul
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 from pathlib import Path
 
 import torch
-from model import fake_batch
+from model import fake_batch, timed
 
 from php_cli.model.config import preset
 from php_cli.model.loss import PHPLoss
@@ -54,13 +52,7 @@ def step_seconds(name: str, bf16: bool, batch: int, repeats: int, profile: bool)
         losses["loss"].backward()
         opt.step()
 
-    step()
-    step()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        step()
-        times.append(time.perf_counter() - t0)
+    seconds = timed(step, repeats)
     if profile:
         from torch.profiler import ProfilerActivity
         from torch.profiler import profile as prof
@@ -68,7 +60,7 @@ def step_seconds(name: str, bf16: bool, batch: int, repeats: int, profile: bool)
         with prof(activities=[ProfilerActivity.CPU]) as p:
             step()
         print(p.key_averages().table(sort_by="self_cpu_time_total", row_limit=12))
-    return statistics.median(times)
+    return seconds
 
 
 def main() -> None:
