@@ -32,7 +32,6 @@ import os
 import random
 import re
 import shutil
-import sys
 import time
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -40,7 +39,6 @@ from typing import Any
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from php_cli.dataset.config_io import ConfigError
 from php_cli.dataset.format import DatasetError
@@ -51,6 +49,7 @@ from php_cli.model.inference import outputs_to_numpy, resolve_device
 from php_cli.model.layout import check_fits
 from php_cli.model.loss import TERMS, PHPLoss
 from php_cli.model.network import PHPNet
+from php_cli.progress import progress_bar
 from php_cli.train.data import FrameCache, load_frames, open_datasets, sample_weights
 
 
@@ -575,7 +574,7 @@ def train(
     _open_folder(run, resume=resume, overwrite=overwrite)
     cfg, per_step = run.cfg, run.per_step
     show = progress and run.rank == 0
-    bar = tqdm(total=run.total, initial=run.step, desc="train", unit="step", disable=not show, file=sys.stderr)
+    bar = progress_bar(run.total, "train", "step", enabled=show, initial=run.step)
     stop = run.step + cfg.stop_after if cfg.stop_after else run.total
     epoch, order, order_epoch = run.step // run.steps_per_epoch, None, None
     run.window_start = time.perf_counter()
@@ -587,7 +586,7 @@ def train(
         chunk = order[b * per_step : (b + 1) * per_step][run.rank * cfg.batch_size : (run.rank + 1) * cfg.batch_size]
         loss = _step(run, chunk, epoch)
         bar.update(1)
-        bar.set_postfix(loss=f"{loss:.3f}")
+        bar.set_postfix(loss=f"{loss:.3f}", refresh=False)  # shown at the next redraw, not a line per step
         if run.step % run.steps_per_epoch == 0:
             epoch += 1
             _end_of_epoch(run, epoch)

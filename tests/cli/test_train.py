@@ -332,3 +332,18 @@ def test_a_run_whose_config_has_the_old_top_level_hef_and_tgp_resumes(data, tmp_
     r = run(data / "lab10", "-o", out, *TINY, "--steps", "2", "--resume")
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["steps"] == 2
+
+
+def test_in_a_log_the_step_bar_is_whole_lines_not_a_carriage_return_stream(data, tmp_path, monkeypatch):
+    import functools
+
+    from php_cli import progress
+    from php_cli.train import loop
+
+    monkeypatch.setattr(loop, "progress_bar", functools.partial(progress.progress_bar, period=0.0))
+    out = tmp_path / "run"
+    r = run(data / "lab10", "-o", out, "--preset", "tiny", "--steps", "3", "--batch-size", "2", "--device", "cpu")
+    assert r.exit_code == 0, r.output
+    lines = [line for line in r.stderr.splitlines() if line.startswith("train:")]
+    assert "\r" not in r.stderr
+    assert lines and "3/3" in lines[-1], r.stderr  # the bar's end is a line of its own
