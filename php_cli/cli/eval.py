@@ -106,7 +106,7 @@ def run_open_loop_cli(
 @click.option("--checkpoint", type=str, default=None, show_default=False,
               help="The php agent's (and --open-loop's) checkpoint; - reads php train's line. [default: the "
               "shipped model, models/php-small.pt]")  # fmt: skip
-@click.option("--suite", type=str, default=None, help="Route suite: short, long, routes42, or a suite JSON file.  "
+@click.option("--suite", type=str, default=None, help="Route suite: short, long, routes42, town01, or a suite JSON file.  "
               "[required but with --open-loop or --merge]")  # fmt: skip
 @output_option(required=False, what="run folder", help=f"The run folder (--open-loop: {OPEN_LOOP_REPORT} goes there).")
 @click.option("--routes", "routes_slice", type=str, default=None, help="Evaluate only routes i:j of the suite.")
@@ -185,7 +185,7 @@ def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, 
     if agent_hz is not None and not agent_hz > 0:
         raise BadInput(f"--agent-hz: must be positive, not {agent_hz}")
     if not suite_name:
-        raise BadInput("--suite: missing; name a suite (short, long, routes42) or a suite file")
+        raise BadInput("--suite: missing; name a suite (short, long, routes42, town01) or a suite file")
     if not output:
         raise BadInput("-o/--output: missing; name the run folder")
     if resume and overwrite:

@@ -12,7 +12,10 @@ The package ships three suites, made by :func:`generate_suite` (deterministic; r
 - ``short``: 32 routes of 70-300 m through junctions of the held-out ``city``;
 - ``long``: 10 routes of 1-2 km in ``city``;
 - ``routes42``: 42 routes over the nine training towns of v1 (``ROUTES42_TOWNS``), each under 3 weathers, stored
-  as 126 route runs (the suite's DS is the mean over the 126).
+  as 126 route runs (the suite's DS is the mean over the 126);
+- ``town01``: 32 routes of 70-300 m through junctions of one training town, ``suburb`` (``TOWN01_TOWN``), under
+  seeds gen-data never simulates and every weather in turn: the paper's Carla Town01 column of Table IV, a town
+  the network has seen, in traffic it has not.
 
 Seeds are ``SEED_BASE[name] + k`` (10**9 and up). ``php gen-data`` simulates episode i
 with seed ``base * 100003 + i`` (base 0 by default: seeds 0, 1, ...), so none of these
@@ -42,9 +45,9 @@ from php_cli.world.towns import TOWN_NAMES, eval_towns, get_town
 
 FORMAT = "php-route-suite"
 FORMAT_VERSION = 1  # of the file layout (SUITE_SCHEMA); a suite's own version is its "version"
-SUITE_NAMES = ("short", "long", "routes42")
-SUITE_VERSIONS = {"short": 1, "long": 1, "routes42": 1}
-SEED_BASE = {"short": 1_000_000_000, "long": 1_000_001_000, "routes42": 1_000_002_000}
+SUITE_NAMES = ("short", "long", "routes42", "town01")
+SUITE_VERSIONS = {"short": 1, "long": 1, "routes42": 1, "town01": 1}
+SEED_BASE = {"short": 1_000_000_000, "long": 1_000_001_000, "routes42": 1_000_002_000, "town01": 1_000_003_000}
 LENGTH_TOLERANCE = 1.0  # rebuilt route length may differ from length_m by this much [m]
 
 _NUMBER = {"type": "number"}
@@ -229,6 +232,11 @@ ROUTES42_TOWNS = ("highway", "motorway", "twoway_village", "figure8", "countrysi
                   "roundabout_town", "tjunctions", "mixed")  # fmt: skip
 
 
+# Table IV's Carla Town01 is a training town with signalised junctions; of ours, suburb is the one built
+# around signalised junctions (four of its four).
+TOWN01_TOWN = "suburb"
+
+
 def suite_specs() -> dict[str, SuiteSpec]:
     city = tuple(eval_towns())
     return {
@@ -239,6 +247,9 @@ def suite_specs() -> dict[str, SuiteSpec]:
         "routes42": SuiteSpec("routes42", ROUTES42_TOWNS, 42, None, 3, False,
                               "42 routes over the training towns, each under 3 weathers: 126 route runs "
                               "(CARLA 42 Routes)"),
+        "town01": SuiteSpec("town01", (TOWN01_TOWN,), 32, (70.0, 300.0), 1, True,
+                            f"32 routes of 70-300 m through junctions of the training town {TOWN01_TOWN}, unseen "
+                            "seeds (Carla Town01 of Table IV)"),
     }  # fmt: skip
 
 

@@ -63,7 +63,7 @@ def test_seeds_are_outside_what_gen_data_uses_by_default(loaded):
     assert len({(r.town, r.seed) for name in ("short", "long") for r in loaded[name].routes}) == 42
 
 
-@pytest.mark.parametrize("name", ["long", "routes42"])
+@pytest.mark.parametrize("name", ["long", "routes42", "town01"])
 def test_the_generator_makes_the_shipped_files(name):
     assert suites.generate_suite(name) == json.loads(suites.builtin_path(name).read_text())
 
@@ -122,3 +122,16 @@ def test_unknown_names_and_unreadable_files(tmp_path):
     junk.write_text("{not json")
     with pytest.raises(SuiteError, match="not a readable JSON file"):
         load_suite(str(junk))
+
+
+def test_town01_is_32_routes_through_junctions_of_one_training_town(loaded):
+    # Table IV's Carla Town01 column: a town the network was trained on, in traffic it has not seen.
+    s = loaded["town01"]
+    assert len(s.routes) == 32
+    assert {r.town for r in s.routes} == {"suburb"} and get_town("suburb").split == "train"
+    suburb = get_town("suburb")
+    for r in s.routes:
+        assert 70.0 <= r.length_m <= 300.0
+        assert any(suburb.lane(lid).junction for lid in r.lanes)
+    assert len({r.seed for r in s.routes}) == 32 and min(r.seed for r in s.routes) >= 10**9
+    assert len({r.weather for r in s.routes}) == 13  # every weather in turn, 32 > 13
