@@ -63,7 +63,10 @@ def gen_data(ctx: click.Context, **params: Any) -> None:
     """Simulate episodes with the expert and write a raw dataset to OUTPUT.
 
     Episode i of the work plan drives town i % len(towns) with seed SEED * 100003 + i
-    and a weather drawn from its seed. A frame (four camera images, speed, IMU, GPS,
+    and a weather drawn from its seed. A generated town is named proc-<seed>; the towns
+    entry procedural gives each of its episodes a fresh one (proc-<episode seed>), and
+    procedural:N takes proc-0 .. proc-(N-1) in turn (--set procedural.KEY=VALUE changes
+    what they are drawn from, php_cli.world.towns.procedural.ProceduralSpec). A frame (four camera images, speed, IMU, GPS,
     target point, expert controls, scene state) is recorded every 1/FPS s after a 1 s
     warm-up, for FRAMES frames or until the episode ends. Any GenConfig key (traffic,
     render and sensor settings included) can be given in the --config file or with
@@ -74,6 +77,7 @@ def gen_data(ctx: click.Context, **params: Any) -> None:
     Example:
       php gen-data -o raw
       php gen-data --towns highway,suburb --episodes 40 --frames 60 --workers 2 -o raw
+      php gen-data --towns procedural:200,city --episodes 400 -o raw-proc
       php gen-data -o raw-part1 --num-shards 4 --shard-index 1 --seed 7
       php gen-data -o raw --set traffic.max_cars=20 --set pedestrians=false
       php gen-data -o raw --resume          # after a crash: finish the same run

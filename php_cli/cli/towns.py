@@ -1,4 +1,4 @@
-"""``php towns``: list the towns with their size, junctions and longest route."""
+"""``php towns``: list the towns with their size, junctions and longest route; draw them."""
 
 from __future__ import annotations
 
@@ -34,29 +34,42 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def seed_of(value: str) -> int:
+    """A ``--procedural`` value: a whole number >= 0 (BadInput otherwise)."""
+    if not value.isdigit():
+        raise BadInput(f"--procedural: a town seed is a whole number >= 0, not {value!r}")
+    return int(value)
+
+
 @click.command("towns")
 @click.argument("names", nargs=-1)
+@click.option("--procedural", "seeds", multiple=True, metavar="SEED",
+              help="The generated town of SEED (proc-SEED); repeat for more.")  # fmt: skip
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON list, one object per town, instead of a table.")
 @output_option("--png", required=False, what="folder each town's top-down overview is drawn to (DIR/town_<name>.png)")
-def towns(names: tuple[str, ...], as_json: bool, output: str | None) -> None:
+def towns(names: tuple[str, ...], seeds: tuple[str, ...], as_json: bool, output: str | None) -> None:
     """List the towns (all of them, or NAMES): split, lanes, lane km, junctions, longest route.
 
     max_route_km is the longest shortest route between two lanes of the town. With -o the
     PNG paths go to stdout, one a line (with --json: each town's "png"), and the table to stderr.
+    A generated town is named proc-SEED (NAMES may hold such names, --procedural SEED is the same);
+    the listing of all towns holds the hand-made ones.
 
     \b
     Example:
       php towns
       php towns --json | jq -r '.[] | select(.split == "eval") | .name'
       php towns city suburb -o /tmp/towns
+      php towns --procedural 7 -o /tmp/towns
     """
-    from php_cli.world.towns import TOWN_NAMES, get_town, summary
+    from php_cli.world.towns import TOWN_NAMES, get_town, is_town, summary, unknown_town
 
-    unknown = [n for n in names if n not in TOWN_NAMES]
+    unknown = [n for n in names if not is_town(n)]
     if unknown:
-        raise BadInput(f"unknown town {unknown[0]!r}; known towns: {', '.join(TOWN_NAMES)}")
+        raise BadInput(unknown_town(unknown[0]))
+    chosen = [*names, *(f"proc-{seed_of(s)}" for s in seeds)]
     rows, written = [], []
-    for name in names or TOWN_NAMES:
+    for name in chosen or TOWN_NAMES:
         town = get_town(name)
         facts = summary(town)
         rows.append({k: facts[k] for k, _ in COLUMNS})

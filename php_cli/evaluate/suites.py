@@ -41,7 +41,7 @@ import numpy as np
 
 from php_cli.sensors.weather import WEATHERS
 from php_cli.world.routes import Route, RoutePlanner
-from php_cli.world.towns import TOWN_NAMES, eval_towns, get_town
+from php_cli.world.towns import eval_towns, get_town, is_town, unknown_town
 
 FORMAT = "php-route-suite"
 FORMAT_VERSION = 1  # of the file layout (SUITE_SCHEMA); a suite's own version is its "version"
@@ -186,8 +186,8 @@ def parse_suite(data: Any, source: str) -> Suite:
 
 def check_entry(e: RouteEntry) -> str:
     """The first problem of ``e`` against its town ("" if none)."""
-    if e.town not in TOWN_NAMES:
-        return f"unknown town {e.town!r}; known towns: {', '.join(TOWN_NAMES)}"
+    if not is_town(e.town):
+        return unknown_town(e.town)
     if e.weather not in WEATHERS:
         return f"unknown weather {e.weather!r}; known weathers: {', '.join(WEATHERS)}"
     town = get_town(e.town)

@@ -18,11 +18,24 @@ from php_cli.gen.noise import NoiseConfig
 from php_cli.sensors.config import RenderConfig
 from php_cli.sensors.imu import ImuGpsConfig
 from php_cli.sensors.weather import WEATHERS
-from php_cli.world.towns import TOWN_NAMES, train_towns
+from php_cli.world.towns import GENERATED, TOWN_NAMES, ProceduralSpec, is_town, train_towns
+from php_cli.world.towns.procedural import SpecError
 from php_cli.world.traffic import TrafficConfig
 
 IMAGE_FORMATS = ("jpg", "png")
-__all__ = ["IMAGE_FORMATS", "ConfigError", "GenConfig", "parse_image_size"]
+PROCEDURAL = "procedural"  # a towns entry: a fresh generated town for every episode, proc-<episode seed>
+__all__ = ["IMAGE_FORMATS", "PROCEDURAL", "ConfigError", "GenConfig", "parse_image_size", "pool_size"]
+
+
+def pool_size(entry: str) -> int | None:
+    """N of a ``procedural:N`` towns entry (a pool of the generated towns proc-0 .. proc-(N-1));
+    None for any other entry; ConfigError for an N that is not a whole number >= 1."""
+    head, sep, n = entry.partition(":")
+    if head != PROCEDURAL or not sep:
+        return None
+    if not n.isdigit() or int(n) < 1:
+        raise ConfigError("towns", f"{entry!r}: N of procedural:N must be a whole number >= 1")
+    return int(n)
 
 
 def parse_image_size(value: Any) -> tuple[int, int]:
@@ -41,7 +54,7 @@ def parse_image_size(value: Any) -> tuple[int, int]:
 
 @dataclass
 class GenConfig:
-    towns: list[str] = field(  # town names; episode i drives towns[i % len(towns)]
+    towns: list[str] = field(  # towns, proc-<seed>, procedural or procedural:N; episode i drives towns[i % len(towns)]
         default_factory=train_towns, metadata={"default_help": "all training towns", "metavar": "NAME,..."}
     )
     episodes: int = 9  # episodes in the work plan
@@ -67,6 +80,7 @@ class GenConfig:
     render: RenderConfig = field(default_factory=RenderConfig)
     sensors: ImuGpsConfig = field(default_factory=ImuGpsConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)  # steering noise on a share of episodes (off: share 0)
+    procedural: ProceduralSpec = field(default_factory=ProceduralSpec)  # what the generated towns are drawn from
 
     @property
     def steps_per_frame(self) -> int:
@@ -101,10 +115,18 @@ class GenConfig:
         if self.seed < 0:
             raise ConfigError("seed", f"must not be negative, not {self.seed}")
         self.noise.check()
-        for key, names, known in (("towns", self.towns, TOWN_NAMES), ("weathers", self.weathers, list(WEATHERS))):
+        try:
+            self.procedural.check()
+        except SpecError as e:
+            raise ConfigError(f"procedural.{e.key}", str(e)) from e
+        towns = [*TOWN_NAMES, GENERATED, PROCEDURAL, f"{PROCEDURAL}:N"]
+        for key, names, known, valid in (
+            ("towns", self.towns, towns, lambda n: is_town(n) or n == PROCEDURAL or pool_size(n) is not None),
+            ("weathers", self.weathers, list(WEATHERS), lambda n: n in WEATHERS),
+        ):
             if not names:
                 raise ConfigError(key, "none given")
-            unknown = [n for n in names if n not in known]
+            unknown = [n for n in names if not valid(n)]
             if unknown:
                 raise ConfigError(key, f"unknown {key[:-1]} {unknown[0]!r}; valid {key}: {', '.join(known)}")
 

@@ -12,10 +12,18 @@ by arc length over ``plan_horizon`` m, extended along the route where the ego dr
 Randomness: the episode's own generator (``Episode``), one for rendering and one for
 IMU/GPS noise, all seeded from ``(town, seed)``; an episode is a pure function of its
 unit and the config, whatever ran before it in the process.
+
+Generated towns: a towns entry ``procedural`` gives every episode its own town,
+``proc-<episode seed>``; ``procedural:N`` takes the pool ``proc-0`` .. ``proc-(N-1)`` in
+turn (the k-th episode of that entry drives ``proc-(k % N)``). A generated town is drawn
+with ``GenConfig.procedural``; the episode key carries its ``town_seed``, and its
+``town_spec`` (JSON) when that spec is not the default, so that the town can be built again
+(``php_cli.world.towns.procedural_town``).
 """
 
 from __future__ import annotations
 
+import json
 import time
 import zlib
 from collections import defaultdict
@@ -25,7 +33,7 @@ import cv2
 import numpy as np
 import pyarrow as pa
 
-from php_cli.gen.config import GenConfig
+from php_cli.gen.config import PROCEDURAL, GenConfig, pool_size
 from php_cli.gen.noise import SteeringNoise
 from php_cli.gen.schema import frames_table
 from php_cli.sensors.camera import CameraRig
@@ -35,7 +43,9 @@ from php_cli.sensors.weather import get_weather
 from php_cli.world.driver import STEER_MAX
 from php_cli.world.scene import SceneState
 from php_cli.world.sim import Episode, EpisodeConfig
-from php_cli.world.towns import get_town
+from php_cli.world.town import Town
+from php_cli.world.towns import ProceduralSpec, get_town, procedural_seed, procedural_town
+from php_cli.world.towns.procedural import town_name
 
 SEED_STRIDE = 100003  # episode i of base seed b simulates seed b * SEED_STRIDE + i
 
@@ -60,8 +70,37 @@ def work_plan(cfg: GenConfig, num_shards: int = 1, shard_index: int = 0) -> list
     units = []
     for i in range(shard_index, cfg.episodes, num_shards):
         seed = cfg.seed * SEED_STRIDE + i
-        units.append(WorkUnit(i, cfg.towns[i % len(cfg.towns)], seed, pick_weather(seed, cfg.weathers)))
+        town = episode_town(cfg.towns[i % len(cfg.towns)], i // len(cfg.towns), seed)
+        units.append(WorkUnit(i, town, seed, pick_weather(seed, cfg.weathers)))
     return units
+
+
+def episode_town(entry: str, turn: int, seed: int) -> str:
+    """The town an episode of the towns entry ``entry`` drives: the entry itself, or for ``procedural``
+    the generated town of the episode's ``seed``, for ``procedural:N`` pool town ``turn % N`` (``turn``:
+    how many episodes of this entry came before)."""
+    if entry == PROCEDURAL:
+        return town_name(seed)
+    n = pool_size(entry)
+    return entry if n is None else town_name(turn % n)
+
+
+def resolve_town(name: str, spec: ProceduralSpec) -> Town:
+    """The town an episode drives: a generated town drawn with ``spec``, any other by name."""
+    seed = procedural_seed(name)
+    return get_town(name) if seed is None else procedural_town(seed, spec)
+
+
+def town_key(name: str, spec: ProceduralSpec) -> dict:
+    """What an episode key records of a generated town, so that it can be built again: its seed, and
+    its spec (JSON) where that is not the default; nothing for a hand-made town."""
+    seed = procedural_seed(name)
+    if seed is None:
+        return {}
+    key = {"town_seed": seed}
+    if spec != ProceduralSpec():
+        key["town_spec"] = json.dumps(asdict(spec), sort_keys=True)
+    return key
 
 
 def camera_rig(cfg: GenConfig) -> CameraRig:
@@ -122,13 +161,14 @@ def generate_episode(unit: WorkUnit, cfg: GenConfig) -> EpisodeResult:
     timings: dict[str, float] = defaultdict(float)
     t0 = time.perf_counter()
     ep = Episode(
-        get_town(unit.town),
+        resolve_town(unit.town, cfg.procedural),
         unit.seed,
         EpisodeConfig(dt=cfg.dt, route_length=cfg.route_length, traffic=cfg.traffic, pedestrians=cfg.pedestrians),
     )
     timings["setup"] += time.perf_counter() - t0  # town (built once per process), route, traffic
     rec, xy, heading = _simulate(ep, cfg, timings, unit)
-    key = {**asdict(unit), "route_length": round(float(ep.route.length), 3), "outcome": ep.reason or "running"}
+    key = {**asdict(unit), **town_key(unit.town, cfg.procedural), "route_length": round(float(ep.route.length), 3),
+           "outcome": ep.reason or "running"}  # fmt: skip
     if not rec.scenes:
         return EpisodeResult(unit, key, None, dict(timings), ep.steps)
 

@@ -83,6 +83,8 @@ def check_run(cfg: GenConfig, opts: RunOptions) -> None:
 def _run_identity(cfg: GenConfig, opts: RunOptions) -> dict[str, Any]:
     config = cfg.to_dict()
     config.pop("episodes")
+    if cfg.procedural == GenConfig().procedural:
+        config.pop("procedural")  # so that a run made before generated towns existed still resumes
     return {"config": config, "num_shards": opts.num_shards, "shard_index": opts.shard_index}
 
 
