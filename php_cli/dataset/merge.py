@@ -1,6 +1,7 @@
 """Merging datasets made apart (``--num-shards``/``--shard-index`` parts, several machines).
 
-The sources must share kind, format major version (``Dataset`` refuses any major but
+The sources are raw datasets (a labelled dataset names the one raw dataset it was
+labelled from, so labelled parts are refused: merge their raw parts, then label) and must share kind, format major version (``Dataset`` refuses any major but
 this php's), columns (names, order, Arrow types), key fields, fps and cameras. Episodes are identified by the key fields; one in two
 sources is an error. The output renumbers episodes ``0..N-1`` in the order of their key
 tuples (e.g. ``(town, seed)``) and rewrites the frames into fresh shards through
@@ -89,6 +90,10 @@ def merge(
     first = datasets[0]
     for d in datasets[1:]:
         _check_compatible(first, d)
+    if first.kind == "labelled":  # its frames point at a raw dataset's (info "raw"); parts point at several
+        raise DatasetError(first.root, "is a labelled dataset, which names the one raw dataset it was labelled "
+                           "from; merge the raw datasets and label the merged one (php merge RAW... -o RAW, "
+                           "then php label RAW -o LABELLED)")  # fmt: skip
     key_fields = first.key_fields
 
     entries: list[tuple[tuple, Dataset, int, dict[str, Any]]] = []

@@ -101,3 +101,13 @@ def test_needs_sources_and_output(tmp_path):
 def test_help_has_an_example():
     result = CliRunner().invoke(cli, ["merge", "--help"])
     assert result.exit_code == 0 and "Example:" in result.output and "php merge raw-part0" in result.output
+
+
+def test_labelled_datasets_are_refused_because_each_names_its_own_raw_dataset(tmp_path):
+    a = make(tmp_path / "a", [("town02", 0)], kind="labelled")
+    b = make(tmp_path / "b", [("town03", 0)], kind="labelled")
+    result = run(a, b, "-o", tmp_path / "out")
+    assert result.exit_code == 2 and result.stdout == ""
+    assert result.stderr.startswith(f"Error: {a}: is a labelled dataset") and "php label RAW" in result.stderr
+    assert result.stderr.count("\n") == 1
+    assert not (tmp_path / "out").exists()
