@@ -2,6 +2,7 @@
 
     python benchmarks/expert.py --routes 12 --seeds 5      # seeds 2..6, all towns, 2 processes
     python benchmarks/expert.py --routes 5 --towns city,suburb --seed 7 --workers 1
+    python benchmarks/expert.py --routes 5 --towns procedural:20   # the generated towns proc-0 .. proc-19
 
 Route ``i`` of seed ``s`` is episode ``s * 100000 + i`` of its town. The default first seed
 is 2: seeds 0 and 1 are the ones the world was tuned on while it was built.
@@ -27,7 +28,7 @@ import time
 from collections import defaultdict
 
 from php_cli.world.sim import Episode
-from php_cli.world.towns import TOWN_NAMES, get_town
+from php_cli.world.towns import TOWN_NAMES, get_town, is_town
 
 SEED_STRIDE = 100_000  # episode seeds of one benchmark seed: seed * SEED_STRIDE + route index
 
@@ -56,6 +57,18 @@ def run_one(job: tuple[str, int]) -> dict:
     out = ep.run()
     out["wall_s"] = time.perf_counter() - t0
     out["events"] = ep.monitor.inf.events
+    return out
+
+
+def expand(entries: list[str]) -> list[str]:
+    """Town names of the ``--towns`` entries: ``procedural:N`` is the generated towns proc-0 .. proc-(N-1)."""
+    out = []
+    for entry in entries:
+        head, _, n = entry.partition(":")
+        if head == "procedural" and n.isdigit() and int(n) >= 1:
+            out += [f"proc-{k}" for k in range(int(n))]
+        else:
+            out.append(entry)
     return out
 
 
@@ -108,13 +121,13 @@ def main() -> None:
     ap.add_argument("--routes", type=int, default=10, help="routes per town and seed")
     ap.add_argument("--seed", type=int, default=2, help="first seed")
     ap.add_argument("--seeds", type=int, default=1, help="number of seeds, from --seed on")
-    ap.add_argument("--towns", default=",".join(TOWN_NAMES))
+    ap.add_argument("--towns", default=",".join(TOWN_NAMES), help="towns, proc-<seed> or procedural:N, comma-separated")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", help="also write every route's outcome to this file")
     ap.add_argument("--verbose", action="store_true", help="print each failed or unclean route (stderr)")
     args = ap.parse_args()
-    towns = [t for t in args.towns.split(",") if t]
-    unknown = [t for t in towns if t not in TOWN_NAMES]
+    towns = expand([t for t in args.towns.split(",") if t])
+    unknown = [t for t in towns if not is_town(t)]
     if unknown or args.routes < 1 or args.seeds < 1:
         ap.error(f"unknown town {unknown[0]!r}" if unknown else "--routes and --seeds must be at least 1")
     seeds = list(range(args.seed, args.seed + args.seeds))
@@ -139,7 +152,7 @@ def main() -> None:
         cell[(r["town"], r["seed"] // SEED_STRIDE)].append(r)
     print(
         f"# python benchmarks/expert.py --routes {args.routes} --seed {args.seed} --seeds {args.seeds} "
-        f"--towns {','.join(towns)}  (seeds {', '.join(map(str, seeds))})"
+        f"--towns {args.towns}  (seeds {', '.join(map(str, seeds))})"
     )
     failures = defaultdict(list)
     for t in towns:

@@ -1,8 +1,9 @@
 """Generated towns: the hand-made towns' invariants over many seeds, the spec's features, the
 registry, determinism, and that the held-out ``city`` never comes out.
 
-The invariants run over ``PHP_PROC_SEEDS`` seeds (default 24, about 40 s on this machine);
-``PHP_PROC_SEEDS=200 pytest tests/world/test_procedural.py`` is the issue's 200-seed check.
+The invariants run over ``PHP_PROC_SEEDS`` seeds (default 24, about 40 s of CPU here);
+``PHP_PROC_SEEDS=200 pytest tests/world/test_procedural.py`` is the issue's 200-seed check, and
+``PHP_PROC_SEEDS=100:200`` runs seeds 100..199 (to split it over processes).
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from php_cli.world.towns.procedural import ProceduralSpec, SpecError, generate
 from php_cli.world.traffic import TrafficConfig
 from tests.world import test_towns as hand_made
 
-SEEDS = list(range(int(os.environ.get("PHP_PROC_SEEDS", "24"))))
+_SPAN = os.environ.get("PHP_PROC_SEEDS", "24").split(":")
+SEEDS = list(range(int(_SPAN[0]), int(_SPAN[1])) if len(_SPAN) == 2 else range(int(_SPAN[0])))
 
 
 @pytest.fixture(params=SEEDS, ids=[f"proc-{s}" for s in SEEDS])

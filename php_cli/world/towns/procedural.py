@@ -48,7 +48,7 @@ from scipy.sparse.csgraph import connected_components
 from php_cli.world.builder import LANE_WIDTH, TownBuilder
 from php_cli.world.routes import RoutePlanner
 from php_cli.world.town import Town
-from php_cli.world.towns.kit import Layout, chain, rounded
+from php_cli.world.towns.kit import Layout, chain
 
 PREFIX = "proc-"  # a generated town is named PREFIX + its seed
 LOCAL, ARTERIAL, ONE_WAY = "local", "arterial", "one_way"  # road classes
@@ -56,8 +56,9 @@ ATTEMPTS = 20  # draws tried per seed before giving up
 STREAM = 0x70C  # tag of the generator's random stream
 RAMP = 40.0  # length of the exit and merge connectors [m]
 RAMP_GAP = 1.0  # between the collector road and the arterial's rightmost lane [m]
-MERGE_GAP = 320.0  # the grid gap that carries the collector is drawn at least this long [m]
+MERGE_GAP = 300.0  # the grid gap that carries the collector is drawn at least this long [m]
 MIN_RADIUS = 10.0  # corners are never rounded tighter than this [m]
+MIN_PIECE = 20.0  # every straight and arc of a road is at least this long, on each of its lanes [m]
 
 Key = tuple  # a grid node (i, k) or a spur end ("spur", n)
 
@@ -90,6 +91,8 @@ class ProceduralSpec:
             lo, hi = getattr(self, name)
             if not 2 <= lo <= hi <= 8:
                 raise SpecError(name, f"must be two whole numbers 2 <= min <= max <= 8, not {lo}, {hi}")
+        if self.columns[0] + self.rows[0] < 5:  # a 2x2 grid has no junction, only four bends
+            raise SpecError("rows", f"a grid of at least 2x3 junctions, not {self.columns[0]}x{self.rows[0]}")
         lo, hi = self.block
         if not 120.0 <= lo <= hi <= 600.0:
             raise SpecError("block", f"must be 120 <= min <= max <= 600 m, not {lo}, {hi}")
@@ -484,13 +487,17 @@ class _Plan:
     def _route(self, keys: list[Key], links: list[_Link]) -> tuple[list, list[float]] | None:
         """The via points and corner radii of a chain, fitted to its length: bumps and S-curves
         are dropped, then corners tightened, until every corner fits; None if none does."""
+        back_a, back_b = self.setback(keys[0]), self.setback(keys[-1])
         for shaped in (True, False):
             points, radii = self._points(keys, links, shaped)
-            back_a, back_b = self.setback(keys[0]), self.setback(keys[-1])
+            # A gentle corner gets a wide radius: its arc must be MIN_PIECE long on the inner lane too.
+            floor = [max(MIN_RADIUS, MIN_PIECE / turn + 2 * LANE_WIDTH) if turn > 1e-6 else MIN_RADIUS
+                     for turn in _turns(points)]  # fmt: skip
+            radii = [max(r, f) for r, f in zip(radii, floor, strict=True)]
             for _ in range(5):
                 if _fits(points, radii, back_a, back_b):
                     return [p for p in points[1:-1]], radii
-                radii = [max(MIN_RADIUS, r * 0.7) for r in radii]
+                radii = [max(f, r * 0.7) for r, f in zip(radii, floor, strict=True)]
         return None
 
     def _points(self, keys: list[Key], links: list[_Link], shaped: bool) -> tuple[list[np.ndarray], list[float]]:
@@ -499,18 +506,20 @@ class _Plan:
             p, q = self.nodes[keys[n]].xy, self.nodes[keys[n + 1]].xy
             u = _axis(q - p)
             along = float(np.dot(q - p, u))
+            # Where a shape may start: past the stop line (or the bend) and a straight of MIN_PIECE.
+            lead_p, lead_q = (self._lead(key) + MIN_PIECE + 10.0 for key in (keys[n], keys[n + 1]))
             if lk.merge is not None:
                 self._place_merge(lk, keys[n], keys[n + 1])
                 inner = sorted(lk.merge[:2], key=lambda x: float(np.dot(x - p, u))) if lk.merge[2].any() else []
                 pts += inner
-                radii += [30.0] * len(inner)
+                radii += [MIN_RADIUS] * len(inner)  # (straight on: no arc)
             elif shaped and lk.shape == "s_curve":
-                d = 0.3 * along
-                pts += [p + u * d, q - u * d]
+                pts += [p + u * max(0.3 * along, lead_p), q - u * max(0.3 * along, lead_q)]
                 radii += [40.0, 40.0]
             elif shaped and lk.shape == "bump":
-                d = s = 0.2 * along
-                pts += [p + u * d, p + u * (d + s) + lk.bump, q - u * (d + s) + lk.bump, q - u * d]
+                rise = 25.0
+                pts += [p + u * lead_p, p + u * (lead_p + rise) + lk.bump, q - u * (lead_q + rise) + lk.bump,
+                        q - u * lead_q]  # fmt: skip
                 radii += [30.0] * 4
             if n + 1 < len(links):
                 pts.append(q)
@@ -518,16 +527,22 @@ class _Plan:
         pts.append(self.nodes[keys[-1]].xy)
         return pts, radii
 
+    def _lead(self, key: Key) -> float:
+        """How far from a node its road may start to bend [m]: its stop line (a junction), its
+        corner's tangent (a bend, at most 45 m), nothing (a U-turn end)."""
+        node = self.nodes[key]
+        return self.setback(key) + 2.0 if node.kind else node.bend_radius
+
     def _place_merge(self, lk: _Link, first: Key, second: Key) -> None:
         """The collector's diverge D and merge M on its link, for traffic with the town's outside on its
         right; a link too short for it loses it (direction (0, 0))."""
         u = np.array([-lk.outward[1], lk.outward[0]])  # right of u is outward
         ends = sorted((first, second), key=lambda key: float(np.dot(self.nodes[key].xy, u)))
-        lead = [self.setback(key) if self.nodes[key].kind else 45.0 for key in ends]
+        lead = [self._lead(key) for key in ends]
         d = self.nodes[ends[0]].xy + u * (lead[0] + 30.0)
         m = self.nodes[ends[1]].xy - u * (lead[1] + 20.0)
         room = float(np.dot(m - d, u))
-        lk.merge = (d, m, u) if room >= 2 * RAMP + 80.0 else (d, m, np.zeros(2))
+        lk.merge = (d, m, u) if room >= 2 * RAMP + 60.0 else (d, m, np.zeros(2))
 
     def describe(self) -> str:
         kinds = [n.kind for n in self.nodes.values()]
@@ -564,26 +579,30 @@ def _across(v: np.ndarray) -> float:
     return float(np.dot(v, _left(_axis(v))))
 
 
+def _turns(points: list[np.ndarray]) -> list[float]:
+    """Heading change at each interior point of a polyline [rad, >= 0]."""
+    seg = np.diff(np.asarray(points, float), axis=0)
+    h = np.arctan2(seg[:, 1], seg[:, 0])
+    return [abs(math.remainder(float(b - a), 2 * math.pi)) for a, b in zip(h, h[1:], strict=False)]
+
+
 def _fits(points: list[np.ndarray], radii: list[float], back_a: float, back_b: float) -> bool:
-    """Whether :func:`~php_cli.world.towns.kit.rounded` can round these corners and cut the setbacks."""
+    """Whether :func:`~php_cli.world.towns.kit.rounded` can round these corners and cut the setbacks,
+    leaving every straight at least ``MIN_PIECE`` long (a route may end on any road lane, and the
+    drivers stop short of a path that ends within a few metres)."""
     p = np.asarray(points, float)
-    seg = np.diff(p, axis=0)
-    length = np.linalg.norm(seg, axis=1)
+    length = np.linalg.norm(np.diff(p, axis=0), axis=1)
     if np.any(length < 1e-6):
         return False
-    cut = np.zeros(len(p))  # tangent length at each interior corner
-    for i in range(1, len(p) - 1):
-        d1, d2 = seg[i - 1] / length[i - 1], seg[i] / length[i]
-        turn = math.atan2(d1[0] * d2[1] - d1[1] * d2[0], float(np.dot(d1, d2)))
-        cut[i] = radii[i - 1] * math.tan(abs(turn) / 2)
-    cut[0], cut[-1] = back_a + 2.0, back_b + 2.0
-    return bool(np.all(cut[:-1] + cut[1:] + 1.0 <= length))
+    cut = np.array([back_a + 2.0, *(r * math.tan(t / 2) for r, t in zip(radii, _turns(points), strict=True)),
+                    back_b + 2.0])  # fmt: skip
+    return bool(np.all(cut[:-1] + cut[1:] + MIN_PIECE <= length))
 
 
 def _collector(b: TownBuilder, d: np.ndarray, m: np.ndarray, u: np.ndarray, speed: float) -> None:
     """A one-lane collector road beside a 2+2 arterial: it leaves the rightmost lane at ``d``
-    (an exit), swings out to the right and merges back into it at ``m`` (junctions of kind
-    ``"merge"``, as the ``highway`` town's ramps; the arterial has way)."""
+    (an exit), runs alongside and merges back into it at ``m`` (junctions of kind ``"merge"``,
+    as the ``highway`` town's ramps; the arterial has way)."""
     if not u.any():
         return
     right = np.array([u[1], -u[0]])
@@ -591,12 +610,11 @@ def _collector(b: TownBuilder, d: np.ndarray, m: np.ndarray, u: np.ndarray, spee
     ramp_off = lane_off + LANE_WIDTH + RAMP_GAP
     into = _lane_at(b, d + right * lane_off, u, end=True)
     out = _lane_at(b, m + right * lane_off, u, end=False)
+    # The collector runs alongside, RAMP_GAP from the arterial (each ramp an S between parallel lanes,
+    # as in the highway town; a collector swinging away would need a far longer link).
     r0, r1 = d + u * RAMP + right * ramp_off, m - u * RAMP + right * ramp_off
-    # Parallel to the arterial where the ramps meet it (a ramp is an S between parallel lanes).
-    corners = [r0, r0 + u * 10.0, r0 + u * 30.0 + right * 12.0, r1 - u * 30.0 + right * 12.0, r1 - u * 10.0, r1]
-    pieces = rounded(corners, 25.0)
     tag = f"C{len(b.junctions)}"
-    ramp = chain(b, pieces, [f"{tag}.{k}" for k in range(len(pieces) + 1)], 1, 0, speed)
+    ramp = chain(b, [np.stack([r0, r1])], [f"{tag}.0", f"{tag}.1"], 1, 0, speed)
     b.connect(into, ramp[0].fwd[0], b.junction("merge", d, RAMP), priority=1)
     b.connect(ramp[-1].fwd[0], out, b.junction("merge", m, RAMP), priority=0)
 
