@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -40,7 +41,7 @@ def test_the_rows_are_table_iv_and_c_and_d_drive_the_same_network():
 
 
 def test_the_commands_switch_what_each_row_lacks(tmp_path):
-    plan = make_plan(QUICK)
+    plan = make_plan(FULL)
     by_name = {s.name: s for s in all_steps(plan, tmp_path)}
     a, b, d = (by_name[f"train-{n}-s1"].argv for n in "ABD")
     assert "--no-tgp" in a and "--no-hef" in a
@@ -122,7 +123,7 @@ def _summary(ds, rc, is_, routes=1, suite_routes=32):
 
 
 def test_the_tables_show_the_seed_mean_and_its_range_from_the_summaries(tmp_path):
-    plan = make_plan(QUICK)  # one route of each suite
+    plan = make_plan(replace(FULL, routes=1))  # two seeds, one route of each suite
     check_plan_file(plan, tmp_path)
     for key, (ds, rc, is_) in {
         "D-s1": (40.0, 80.0, 0.5),
@@ -156,7 +157,8 @@ def test_dry_run_prints_every_command_and_writes_nothing(tmp_path):
     r = CliRunner().invoke(main, ["--quick", "-o", str(out), "--dry-run"])
     assert r.exit_code == 0, r.output
     lines = r.output.splitlines()
-    assert len(lines) == 54 and all(line.startswith("php ") for line in lines)
+    # quick trains one seed: 4 data steps, A, B, D and e2e, 3 open loops, 7 rows x 4 suites.
+    assert len(lines) == 4 + 4 + 3 + 28 and all(line.startswith("php ") for line in lines)
     assert not out.exists()
 
 
@@ -168,16 +170,16 @@ def test_reproduce_quick_runs_end_to_end_and_a_rerun_skips_everything(tmp_path):
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1500)
     assert proc.returncode == 0, proc.stderr[-3000:]
     line = json.loads(proc.stdout.splitlines()[-1])
-    assert line["ran"] == 54 and line["skipped"] == 0
+    assert line["ran"] == 39 and line["skipped"] == 0
     text = (out / "RESULTS.md").read_text()
     assert "## Missing" not in text
-    for key in ("A-s1", "B-s1", "C-s1", "D-s2", "e2e-s2", "privileged", "autopilot"):
+    for key in ("A-s1", "B-s1", "C-s1", "D-s1", "e2e-s1", "privileged", "autopilot"):
         for suite in ("town01", "short", "long", "routes42"):
             assert json.loads((out / "eval" / key / suite / "summary.json").read_text())["routes"] == 1
-    assert len((out / "commands.sh").read_text().splitlines()) == 54
+    assert len((out / "commands.sh").read_text().splitlines()) == 39
     again = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     assert again.returncode == 0, again.stderr[-3000:]
-    assert json.loads(again.stdout.splitlines()[-1])["skipped"] == 54
+    assert json.loads(again.stdout.splitlines()[-1])["skipped"] == 39
 
 
 def test_the_stills_record_the_short_route_where_d_and_e2e_differ_most(tmp_path):

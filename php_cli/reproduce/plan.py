@@ -35,6 +35,7 @@ class Size:
     towns: tuple[str, ...] = RECIPE_TOWNS
     episodes: int = 400  # training episodes (frames each: ``frames``)
     frames: int = 40
+    image_size: int = 224  # camera renders [px], square (the network resizes to its preset's input)
     val_episodes: int = 30  # held-out city episodes for validation and the open-loop table
     data_seed: int = 51
     val_seed: int = 12
@@ -56,7 +57,8 @@ class Size:
 
 FULL = Size("full")
 QUICK = Size(
-    "quick", towns=("suburb", "tjunctions"), episodes=2, frames=4, val_episodes=1, preset="tiny", steps=2,
+    "quick", towns=("suburb", "tjunctions"), episodes=2, frames=4, image_size=64, val_episodes=1, preset="tiny",
+    steps=2, seeds=(1,),
     batch_size=2, epoch_size=4, val_frames=0, warmup_steps=1, routes=1, timeout_per_m=0.001, workers=1,
     stills=False, in_process=True,
 )  # fmt: skip

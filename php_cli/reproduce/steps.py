@@ -62,7 +62,8 @@ class Step:
 def data_steps(plan: Plan, out: Path) -> list[Step]:
     s = plan.size
     d = out / "data"
-    common = ("--frames", str(s.frames), "--workers", str(s.workers), "--set", "focus_camera=true")
+    common = ("--frames", str(s.frames), "--image-size", str(s.image_size), "--workers", str(s.workers),
+              "--set", "focus_camera=true")  # fmt: skip
     return [
         Step("data-train", ("php", "gen-data", "--towns", ",".join(s.towns), "--episodes", str(s.episodes),
                             "--seed", str(s.data_seed), *common, "-o", str(d / "raw")), d / "raw"),
