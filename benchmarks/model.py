@@ -2,6 +2,7 @@
 
     python benchmarks/model.py                      # small and paper
     python benchmarks/model.py --presets small,tiny --threads 2 --batch 16
+    python benchmarks/model.py --presets small --kinds php,e2e   # the end-to-end baseline beside it
 
 For each preset, in one run: parameters, FLOPs per frame (4 cameras; counted by
 ``torch.utils.flop_counter``), forward latency of one frame (eager and, with
@@ -10,6 +11,8 @@ For each preset, in one run: parameters, FLOPs per frame (4 cameras; counted by
 measured fp32 matmul throughput gives for both (FLOPs / throughput; training taken as
 3x the forward FLOPs). Goals for ``small`` (issue 8): forward <= 20 ms per frame and
 >= 40 training samples/s on 2 cores. The figures are medians of ``--repeats`` timings.
+``--kinds`` measures each preset as the PHP network (``php``) and/or as the end-to-end
+baseline on its backbone (``e2e``, ``php_cli.model.e2e``), with the same batch.
 """
 
 from __future__ import annotations
@@ -23,8 +26,7 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from php_cli.model.config import preset
-from php_cli.model.loss import PHPLoss
-from php_cli.model.network import PHPNet
+from php_cli.train import kinds
 
 
 def matmul_gflops(n: int = 1024, repeats: int = 10) -> float:
@@ -57,6 +59,9 @@ def fake_batch(cfg, b: int) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch
         "speed": torch.rand(b, generator=g) * 15,
         "signal": torch.randint(0, 4, (b,), generator=g),
         "target_point": target,
+        "ego_speed": torch.rand(b, generator=g) * 15,
+        "waypoints": torch.rand(b, cfg.e2e.waypoints, 2, generator=g) * 10,
+        "waypoint_valid": torch.ones(b, cfg.e2e.waypoints, dtype=torch.bool),
     }
     return images, target, gt
 
@@ -73,33 +78,34 @@ def timed(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def measure(name: str, args: argparse.Namespace, gflops: float) -> dict:
+def measure(name: str, args: argparse.Namespace, gflops: float, kind: str = "php") -> dict:
     torch.manual_seed(0)
-    cfg = preset(name)
-    net = PHPNet(cfg).eval()
+    cfg = preset(name, kind=kind)
+    net = kinds.build_network(cfg, None).eval()
     params = sum(p.numel() for p in net.parameters())
     images, target, gt = fake_batch(cfg, 1)
+    inputs = (images, target, gt["ego_speed"]) if kind == "e2e" else (images, target)
     with torch.inference_mode(), FlopCounterMode(display=False) as counter:
-        net(images, target)
+        net(*inputs)
     flops = counter.get_total_flops()
     with torch.inference_mode():
-        forward = timed(lambda: net(images, target), args.repeats)
-    row = {"preset": name, "params_M": params / 1e6, "gflops_per_frame": flops / 1e9, "forward_ms": forward * 1e3,
+        forward = timed(lambda: net(*inputs), args.repeats)
+    row = {"preset": name if kind == "php" else f"{name}:{kind}", "params_M": params / 1e6, "gflops_per_frame": flops / 1e9, "forward_ms": forward * 1e3,
            "forward_bound_ms": flops / (gflops * 1e9) * 1e3}  # fmt: skip
     if args.trace:
         with torch.inference_mode():
             with warnings.catch_warnings():  # HEF's 1/sqrt(E) is a constant, as the trace warns
                 warnings.simplefilter("ignore", torch.jit.TracerWarning)
-                traced = torch.jit.freeze(torch.jit.trace(net, (images, target), strict=False))
-            row["traced_ms"] = timed(lambda: traced(images, target), args.repeats) * 1e3
+                traced = torch.jit.freeze(torch.jit.trace(net, inputs, strict=False))
+            row["traced_ms"] = timed(lambda: traced(*inputs), args.repeats) * 1e3
     if not args.no_train:
         net.train()
-        loss = PHPLoss(cfg)
+        loss = kinds.build_loss(cfg)
         opt = torch.optim.AdamW(net.parameters(), lr=1e-4)
         bi, bt, bg = fake_batch(cfg, args.batch)
 
         def step() -> None:
-            terms = loss(net(bi, bt), bg)
+            terms = loss(kinds.forward(net, cfg, bi, bt, bg), bg)
             opt.zero_grad(set_to_none=True)
             terms["loss"].backward()
             opt.step()
@@ -113,6 +119,7 @@ def measure(name: str, args: argparse.Namespace, gflops: float) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--presets", default="small,paper")
+    ap.add_argument("--kinds", default="php", help="networks per preset: php, e2e or php,e2e")
     ap.add_argument("--threads", type=int, default=0, help="torch threads (0: all cores)")
     ap.add_argument("--batch", type=int, default=16, help="training batch [frames]")
     ap.add_argument("--repeats", type=int, default=10)
@@ -123,13 +130,14 @@ def main() -> None:
         torch.set_num_threads(args.threads)
     gflops = matmul_gflops()
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; fp32 matmul 1024^3: {gflops:.0f} GFLOP/s")
-    head = f"{'preset':<8}{'params':>9}{'GFLOP/frame':>13}{'forward':>11}{'bound':>9}"
+    head = f"{'preset':<12}{'params':>9}{'GFLOP/frame':>13}{'forward':>11}{'bound':>9}"
     head += f"{'traced':>10}" if args.trace else ""
     head += "" if args.no_train else f"{'train':>14}{'bound':>12}"
     print(head)
-    for name in args.presets.split(","):
-        r = measure(name.strip(), args, gflops)
-        line = f"{r['preset']:<8}{r['params_M']:>8.2f}M{r['gflops_per_frame']:>13.2f}{r['forward_ms']:>9.1f}ms"
+    runs = [(name.strip(), kind.strip()) for name in args.presets.split(",") for kind in args.kinds.split(",")]
+    for name, kind in runs:
+        r = measure(name, args, gflops, kind)
+        line = f"{r['preset']:<12}{r['params_M']:>8.2f}M{r['gflops_per_frame']:>13.2f}{r['forward_ms']:>9.1f}ms"
         line += f"{r['forward_bound_ms']:>7.1f}ms"
         line += f"{r['traced_ms']:>8.1f}ms" if args.trace else ""
         if not args.no_train:

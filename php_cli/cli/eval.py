@@ -65,7 +65,8 @@ def run_open_loop_cli(
     written to OUTPUT/open_loop.json (the line then starts with ``out`` and ``report``)."""
     from php_cli.evaluate.open_loop import format_table, run_open_loop
     from php_cli.label.reader import LabelledDataset
-    from php_cli.model.inference import Predictor
+    from php_cli.model.checkpoint import load_checkpoint
+    from php_cli.model.inference import Predictor, model_kind
 
     out = Path(output) if output else None
     if out is not None and out.exists() and not out.is_dir():
@@ -73,7 +74,13 @@ def run_open_loop_cli(
     if out is not None and not rf.is_empty(out) and not overwrite:
         raise BadInput(f"{out}: not empty; use --overwrite to replace it")
     try:
-        predictor = Predictor.load(_checkpoint_path(default_checkpoint(checkpoint)), device=device, min_score=min_score)
+        path = _checkpoint_path(default_checkpoint(checkpoint))
+        state = load_checkpoint(path)
+        if model_kind(state) == "e2e":
+            raise BadInput(f"{path}: holds an e2e network (model.kind = e2e); --open-loop measures a php network's "
+                           "perception (an e2e run's waypoint L1 / ADE / FDE are its php train --val validation, "
+                           "RUN/metrics.jsonl)")  # fmt: skip
+        predictor = Predictor.from_state(state, path, device=device, min_score=min_score)
         dataset = LabelledDataset(labelled)
         result = run_open_loop(predictor, dataset, frames=frames)
     except DatasetError as e:
@@ -99,13 +106,13 @@ def run_open_loop_cli(
     "agent_kind",
     type=str,
     default=None,
-    metavar="php|privileged|autopilot",
-    help="Who drives: the network (php), the ground-truth double-edge (privileged), the expert (autopilot).  "
-    "[required but with --open-loop or --merge]",
+    metavar="php|e2e|privileged|autopilot",
+    help="Who drives: the network (php), the end-to-end baseline's waypoints (e2e, php train --model e2e), the "
+    "ground-truth double-edge (privileged), the expert (autopilot).  [required but with --open-loop or --merge]",
 )
 @click.option("--checkpoint", type=str, default=None, show_default=False,
-              help="The php agent's (and --open-loop's) checkpoint; - reads php train's line. [default: the "
-              "shipped model, models/php-small.pt]")  # fmt: skip
+              help="The php or e2e agent's (and --open-loop's) checkpoint; - reads php train's line. [default "
+              "for php and --open-loop: the shipped model, models/php-small.pt; e2e: required]")  # fmt: skip
 @click.option("--suite", type=str, default=None, help="Route suite: short, long, routes42, town01, or a suite JSON file.  "
               "[required but with --open-loop or --merge]")  # fmt: skip
 @output_option(required=False, what="run folder", help=f"The run folder (--open-loop: {OPEN_LOOP_REPORT} goes there).")
@@ -164,7 +171,11 @@ def eval_cmd(ctx: click.Context, merge_dirs: tuple[str, ...], agent_kind: str, c
       php eval --agent php --checkpoint runs/model/best.pt --suite short -o runs/eval-php --workers 2
       php eval --agent privileged --suite routes42 --routes 0:63 -o part1
       php eval --merge part1 part2 -o routes42-all
+      php eval --agent e2e --checkpoint runs/e2e/best.pt --suite short -o runs/eval-e2e
       php eval --open-loop labelled --checkpoint runs/model/best.pt -o runs/open-loop
+
+    --open-loop measures a php network's perception; an e2e checkpoint is refused there
+    (its waypoint L1 / ADE / FDE are its run's --val validation, RUN/metrics.jsonl).
     """
     with echo_warnings():
         if open_loop is not None:
@@ -200,14 +211,18 @@ def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, 
     except ValueError as e:
         raise BadInput(str(e)) from None
     ckpt_id = state = None
-    if agent_kind == "php":
+    if agent_kind == "e2e" and not checkpoint:
+        raise BadInput("--checkpoint: the e2e agent needs one (php train --model e2e writes it); no e2e model ships")
+    if agent_kind in ("php", "e2e"):
         try:  # read once: a missing, truncated or foreign file fails here, before anything is written
             checkpoint = _checkpoint_path(default_checkpoint(checkpoint))
             state, ckpt_id = rf.read_checkpoint(checkpoint)
         except DatasetError as e:
             raise BadInput(str(e)) from None
-    elif checkpoint or min_score is not None or plan_fallback is not None:
-        flag = "--checkpoint" if checkpoint else "--min-score" if min_score is not None else "--plan-fallback"
+    elif checkpoint:
+        raise BadInput(f"--checkpoint: only the php and e2e agents take one, not {agent_kind}")
+    if agent_kind != "php" and (min_score is not None or plan_fallback is not None):
+        flag = "--min-score" if min_score is not None else "--plan-fallback"
         raise BadInput(f"{flag}: only the php agent takes one, not {agent_kind}")
     spec = cl.AgentSpec(kind=agent_kind, checkpoint=checkpoint, device=device, hz=agent_hz, dlf=not no_dlf,
                         min_score=min_score, plan_fallback=plan_fallback or 0.0)  # fmt: skip

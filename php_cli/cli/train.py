@@ -3,7 +3,8 @@
 Parsing only: the flags, ``--config`` and ``--set`` become a ``TrainConfig`` whose nested
 ``model`` is the preset's ``ModelConfig`` with the user's ``model.*`` keys over it, inputs are checked
 before anything is written, and ``php_cli.train.loop.train`` does the work. ``--hef/--no-hef``
-and ``--tgp/--no-tgp`` are short for ``--set model.hef=...`` and ``--set model.tgp=...``.
+and ``--tgp/--no-tgp`` are short for ``--set model.hef=...`` and ``--set model.tgp=...``, ``--model
+e2e`` for ``--set model.kind=e2e`` (the end-to-end baseline on the preset's backbone).
 """
 
 from __future__ import annotations
@@ -46,10 +47,13 @@ def model_switches(fn):
 
 
 def _switches_as_set_items(params: dict[str, Any], ctx: click.Context) -> dict[str, Any]:
-    """``params`` with each switch given on the command line as a last ``--set model.NAME=...`` (so it
-    overrides the file and ``--set``, as every flag given does)."""
+    """``params`` with each switch and ``--model`` given on the command line as a last ``--set
+    model.NAME=...`` (so it overrides the file and ``--set``, as every flag given does)."""
     params = dict(params)
     items = list(params.get(SET_PARAM) or ())
+    kind = params.pop("model_kind", None)
+    if kind is not None and ctx.get_parameter_source("model_kind") in EXPLICIT:
+        items.append(f"model.kind={kind}")
     for name in MODEL_SWITCHES:
         value = params.pop(name, None)
         if value is not None and ctx.get_parameter_source(name) in EXPLICIT:
@@ -73,6 +77,9 @@ def _train_config_class():
               "--device may change.")  # fmt: skip
 @click.option("--overwrite", is_flag=True, help="Replace a non-empty run folder.")
 @click.option("--limit", type=click.IntRange(min=1), default=None, help="Use only the first N training frames.")
+@click.option("--model", "model_kind", type=click.Choice(("php", "e2e")), default=None,
+              help="The network: php (the paper's) or e2e (the end-to-end waypoint baseline on the preset's "
+              "backbone, model.e2e.*); short for --set model.kind=...  [default: php]")  # fmt: skip
 @model_switches
 @config_options(_train_config_class(), exclude=("model",))
 def train(datasets: tuple[str, ...], output: str, val: str | None, resume: bool, overwrite: bool, limit: int | None,
@@ -81,7 +88,8 @@ def train(datasets: tuple[str, ...], output: str, val: str | None, resume: bool,
 
     The model starts from --preset (paper | small | tiny); --set model.KEY=VALUE changes
     any ModelConfig field (model.loss.plan=2 for a loss weight), --no-hef and --no-tgp
-    switch off the fusion and the target-guided planning (Table IV). Prints one JSON line
+    switch off the fusion and the target-guided planning (Table IV); --model e2e trains
+    the end-to-end baseline (waypoints, model.e2e.*) instead. Prints one JSON line
     (run, best, last, steps, ...); metrics go to RUN/metrics.jsonl, a progress bar to stderr.
 
     \b
@@ -89,6 +97,7 @@ def train(datasets: tuple[str, ...], output: str, val: str | None, resume: bool,
       php train labelled -o runs/small --val city_labelled --epochs 10
       php label raw -o labelled | php train - -o runs/small --steps 2000
       php train labelled -o runs/small --resume
+      php train labelled -o runs/e2e --val city_labelled --model e2e --steps 2000
       torchrun --nproc-per-node 2 -m php_cli train labelled -o runs/ddp --steps 50
     """
     from php_cli.model.checkpoint import CheckpointError

@@ -9,6 +9,9 @@ Each agent is given exactly what it may see:
 - ``privileged``: the live ground-truth double-edge, :func:`~php_cli.label.double_edge.label_scene`
   of the episode's scene state, through the same interpreter and MPC (this design's upper
   bound);
+- ``e2e``: the end-to-end baseline (a :class:`~php_cli.model.inference.WaypointPredictor`):
+  the php agent's live views, the target point and the ego's speed to waypoints, which
+  :func:`~php_cli.drive.waypoints.waypoint_trajectory` turns into a trajectory for the same MPC;
 - ``autopilot``: the expert; :meth:`Agent.act` returns None and the episode drives itself.
 
 Interface (what :mod:`php_cli.evaluate.closed_loop` calls; ``docs/drive.md``, Agents):
@@ -16,7 +19,8 @@ Interface (what :mod:`php_cli.evaluate.closed_loop` calls; ``docs/drive.md``, Ag
 ``agent.act(episode) -> {'steering' [rad], 'acceleration' [m/s^2]} | None`` before each
 ``episode.step``, ``agent.timings`` (seconds per call of each stage: ``render``,
 ``model``, ``label`` (the privileged agent's perception), ``interpreter``, ``mpc``; cleared by
-``reset``) and ``agent.last`` (the last plan's prediction or label, trajectory and images).
+``reset``; the e2e agent's waypoints time as its ``interpreter``) and ``agent.last`` (the last
+plan's prediction or label (None for e2e, which has ``waypoints``), trajectory and images).
 
 Planning runs every step (0.1 s) unless ``hz`` says otherwise; between plans the MPC keeps
 tracking the last trajectory, held in the world frame and seen from the ego's current pose.
@@ -36,6 +40,7 @@ import numpy as np
 from php_cli.drive.interpreter import InterpreterConfig, Trajectory, interpret
 from php_cli.drive.live import LiveCameras
 from php_cli.drive.mpc import MPC, MPCConfig
+from php_cli.drive.waypoints import WaypointConfig, waypoint_trajectory
 from php_cli.gen.config import GenConfig
 from php_cli.gen.episode import camera_rig, render_rng
 from php_cli.label.config import LabelConfig
@@ -47,7 +52,7 @@ from php_cli.world import geometry as geo
 from php_cli.world.scene import SceneState
 from php_cli.world.sim import Episode
 
-AGENT_KINDS = ("php", "privileged", "autopilot")
+AGENT_KINDS = ("php", "e2e", "privileged", "autopilot")
 DEFAULT_WEATHER = "ClearNoon"  # the weather a route is driven in when none is given
 PERCEPTION_STAGES = ("model", "label")  # the stage that reads the world, per agent kind
 
@@ -58,6 +63,7 @@ class AgentConfig:
     dlf: bool = True  # late fusion (Table IV row D); False: the plain Eq. 10 (row C)
     interpreter: InterpreterConfig = field(default_factory=InterpreterConfig)
     mpc: MPCConfig = field(default_factory=MPCConfig)
+    waypoints: WaypointConfig = field(default_factory=WaypointConfig)  # the e2e agent's trajectory
 
 
 class Agent:
@@ -81,7 +87,7 @@ class Agent:
 
 
 class PlanningAgent(Agent):
-    """Perceive a double-edge, interpret it, track the trajectory with the MPC."""
+    """Plan a trajectory (perceive a double-edge, interpret it), track it with the MPC."""
 
     def __init__(self, config: AgentConfig | None = None) -> None:
         super().__init__(config)
@@ -105,19 +111,25 @@ class PlanningAgent(Agent):
         """The double-edge this agent sees now (timed by the subclass)."""
         raise NotImplementedError
 
+    def plan(self, episode: Episode, speed: float) -> Trajectory:
+        """This step's trajectory: the perceived double-edge through the interpreter."""
+        label = self.perceive(episode)
+        t0 = time.perf_counter()
+        traj = interpret(label, speed, dlf=self.config.dlf, config=self.config.interpreter)
+        self.timings["interpreter"].append(time.perf_counter() - t0)
+        self.last["label"] = label
+        return traj
+
     def act(self, episode: Episode) -> dict:
         ego = episode.ego
         pose = np.array([ego.position[0], ego.position[1], ego.heading])
         speed = float(ego.speed)
         fresh = self._trajectory is None or self._steps % self._plan_every == 0
         if fresh:
-            label = self.perceive(episode)
-            t0 = time.perf_counter()
-            traj = interpret(label, speed, dlf=self.config.dlf, config=self.config.interpreter)
-            self.timings["interpreter"].append(time.perf_counter() - t0)
+            traj = self.plan(episode, speed)
             self._trajectory = traj
             self._world_path = geo.from_frame(traj.path, pose)
-            self.last.update(label=label, trajectory=traj, pose=pose)
+            self.last.update(trajectory=traj, pose=pose)
         self._steps += 1
         t0 = time.perf_counter()
         action = self._track(pose, speed, fresh)
@@ -211,18 +223,39 @@ class PhpAgent(PlanningAgent):
             self.jpeg_quality,
         )  # fmt: skip
 
-    def perceive(self, episode: Episode) -> DoubleEdgeLabel:
+    def look(self, episode: Episode) -> tuple[SceneState, dict[str, np.ndarray]]:
+        """The scene now and the live camera views of it (timed as ``render``)."""
         assert self.cameras is not None, "reset(episode) before act(episode)"
         t0 = time.perf_counter()
         scene = episode.scene_state()
         images = self.cameras.render(scene)
-        t1 = time.perf_counter()
-        pred = self.predictor.predict(images, scene.target_point)
-        t2 = time.perf_counter()
-        self.timings["render"].append(t1 - t0)
-        self.timings["model"].append(t2 - t1)
+        self.timings["render"].append(time.perf_counter() - t0)
         self.last["images"] = images
+        return scene, images
+
+    def perceive(self, episode: Episode) -> DoubleEdgeLabel:
+        scene, images = self.look(episode)
+        t0 = time.perf_counter()
+        pred = self.predictor.predict(images, scene.target_point)
+        self.timings["model"].append(time.perf_counter() - t0)
         return pred
+
+
+class E2EAgent(PhpAgent):
+    """The end-to-end baseline: live views, target point and speed to waypoints, tracked by the same MPC."""
+
+    kind = "e2e"
+
+    def plan(self, episode: Episode, speed: float) -> Trajectory:
+        scene, images = self.look(episode)
+        t0 = time.perf_counter()
+        pred = self.predictor.predict(images, scene.target_point, speed)
+        t1 = time.perf_counter()
+        traj = waypoint_trajectory(pred.waypoints, pred.dt, self.config.waypoints)
+        self.timings["model"].append(t1 - t0)
+        self.timings["interpreter"].append(time.perf_counter() - t1)
+        self.last.update(label=None, waypoints=pred.waypoints)
+        return traj
 
 
 def live_rig(predictor) -> CameraRig:
@@ -245,14 +278,15 @@ def make_agent(
     min_score: float | None = None,
     plan_fallback: float = 0.0,
 ) -> Agent:
-    """An agent of ``kind`` (``php`` | ``privileged`` | ``autopilot``).
+    """An agent of ``kind`` (``php`` | ``e2e`` | ``privileged`` | ``autopilot``).
 
-    :param checkpoint: the php agent's checkpoint (``Predictor.load``; raises its ``CheckpointError``)
+    :param checkpoint: the php or e2e agent's checkpoint (``Predictor.load`` / ``WaypointPredictor.load``;
+        raises their ``CheckpointError``, also for a checkpoint of the other kind)
     :param checkpoint_state: that checkpoint's dict when the caller has read it already (``load_checkpoint``)
     :param device: where the network runs
     :param hz: plans per second (at most the simulation's rate); None: every step
     :param dlf: late fusion on (Table IV row D) or off (row C)
-    :param predictor: a ready Predictor for the php agent instead of a checkpoint (benchmarks, tests)
+    :param predictor: a ready Predictor (php) or WaypointPredictor (e2e) instead of a checkpoint
     :param config: everything else; its ``hz`` and ``dlf`` are replaced by the arguments
     :param min_score: the php agent's lane existence cut-off in place of the checkpoint's, given to
         the Predictor it loads (not with a ready ``predictor``, whose own it is)
@@ -264,11 +298,15 @@ def make_agent(
         raise ValueError(f"hz must be a positive number of plans per second, not {hz!r}")
     base = config or AgentConfig()
     interpreter = replace(base.interpreter, plan_fallback=plan_fallback) if plan_fallback else base.interpreter
-    cfg = AgentConfig(hz=hz, dlf=dlf, interpreter=interpreter, mpc=base.mpc)
+    cfg = AgentConfig(hz=hz, dlf=dlf, interpreter=interpreter, mpc=base.mpc, waypoints=base.waypoints)
     if kind == "autopilot":
         return Agent(cfg)
     if kind == "privileged":
         return PrivilegedAgent(cfg)
+    if kind == "e2e":
+        if min_score is not None or plan_fallback:
+            raise ValueError("min_score and plan_fallback are the php agent's interpreter's; the e2e agent has none")
+        return E2EAgent(predictor or _waypoint_predictor(checkpoint, checkpoint_state, device), cfg)
     if predictor is None:
         if checkpoint is None:
             raise ValueError("the php agent needs a checkpoint")
@@ -281,6 +319,17 @@ def make_agent(
     elif min_score is not None:
         raise ValueError("min_score goes to the Predictor a ready predictor was built as (Predictor(..., min_score=))")
     return PhpAgent(predictor, cfg)
+
+
+def _waypoint_predictor(checkpoint: str | Path | None, state: dict[str, Any] | None, device: str):
+    """The e2e agent's network, from its checkpoint (or that checkpoint's dict, read already)."""
+    if checkpoint is None:
+        raise ValueError("the e2e agent needs a checkpoint")
+    from php_cli.model.inference import WaypointPredictor  # torch only for the agents that need it
+
+    if state is not None:
+        return WaypointPredictor.from_state(state, checkpoint, device=device)
+    return WaypointPredictor.load(checkpoint, device=device)
 
 
 def latency(timings: dict[str, list[float]]) -> dict[str, float]:

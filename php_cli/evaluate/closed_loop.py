@@ -58,8 +58,8 @@ class Agent(Protocol):
 class AgentSpec:
     """Which agent drives: enough to build it again in a worker process."""
 
-    kind: str = "autopilot"  # "php", "privileged" or "autopilot"
-    checkpoint: str | None = None  # path of the php agent's checkpoint
+    kind: str = "autopilot"  # "php", "e2e", "privileged" or "autopilot"
+    checkpoint: str | None = None  # path of the php or e2e agent's checkpoint
     device: str = "cpu"
     hz: float | None = None  # agent steps per simulated second; None: every physics step
     dlf: bool = True  # double-edge late fusion in the interpreter (Table IV row D vs C)

@@ -247,6 +247,21 @@ class LabelledDataset:
         table = self._label_rows.take(shard, row, LABEL_COLUMNS)
         return columns_to_batch({n: table.column(n) for n in LABEL_COLUMNS}, self.config)
 
+    def ego_track(self, indices: Sequence[int] | np.ndarray) -> dict[str, np.ndarray]:
+        """Where and when the ego was at frames ``indices``, from the raw dataset (the end-to-end
+        baseline's waypoints are the ego's later positions, ``php_cli.train.waypoints``).
+
+        :return: ``episode_index`` (B,) int64, ``timestamp`` (B,) float64 [s] and ``ego_pose``
+            (B, 3) float64 [m, m, rad], world frame
+        """
+        e, _, _, _, shard, row = self._rows(indices)
+        table = self._raw_rows.take(shard, row, ["timestamp", "scene.ego_pose"])
+        return {
+            "episode_index": self._episode[e].copy(),
+            "timestamp": np.asarray(table.column("timestamp").to_numpy(zero_copy_only=False), np.float64),
+            "ego_pose": np.asarray(table.column("scene.ego_pose").to_pylist(), np.float64).reshape(-1, 3),
+        }
+
     def label(self, i: int) -> DoubleEdgeLabel:
         """The label of frame ``i``."""
         return unstack_label(self.labels_batch([i]), 0)

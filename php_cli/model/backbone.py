@@ -103,6 +103,16 @@ class ResNet(nn.Module):
         return self.stages(self.stem(x))
 
 
+def camera_features(backbone: ResNet, images: torch.Tensor) -> torch.Tensor:
+    """(B, n_cam, 3, H, W) images (uint8, or floats in [0, 1]) -> (B, n_cam, C, H/32, W/32): the cameras share
+    the backbone, run as one batched call over B x n_cam images (channels_last, the faster layout on CPU)."""
+    b, n = images.shape[:2]
+    x = images.flatten(0, 1)
+    x = (x.float() / 255.0 if x.dtype == torch.uint8 else x).contiguous(memory_format=torch.channels_last)
+    feats = backbone(x)  # (B*n, C, H/32, W/32)
+    return feats.reshape(b, n, *feats.shape[1:])
+
+
 def load_weights(backbone: ResNet, path: str | os.PathLike) -> list[str]:
     """Load a local state dict (or a checkpoint with ``model`` / ``state_dict``) into ``backbone``.
 

@@ -6,6 +6,12 @@ checkpoint (``to_dict``) and rebuilt from it (``from_dict``), so a checkpoint al
 what it is. ``nd``, ``np`` and ``bev_range`` come from the labelled dataset the network is
 trained on, not from the preset. ``hef`` and ``tgp`` (Table IV's switches) are the
 network's; ``php train --no-hef`` / ``--no-tgp`` set them.
+
+``kind`` says which network the config builds: ``php`` (the paper's, ``PHPNet``) or
+``e2e``, the end-to-end baseline of ``php_cli.model.e2e`` (the paper's Fig. 1(a)), which
+reads the same backbone fields (``backbone``, ``width``, ``pretrained``, ``image_size``,
+``cameras``) and its own :class:`E2EConfig` (``model.e2e.*``); the double-edge fields do
+not shape it. A config saved before ``kind`` existed is a php network's.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from typing import Any
 from php_cli.dataset.config_io import ConfigError, config_from_dict
 
 BACKBONES = ("resnet18", "resnet34", "resnet50")
+KINDS = ("php", "e2e")  # the PHP network; the end-to-end waypoint baseline
 
 
 @dataclass
@@ -53,10 +60,43 @@ class LossConfig:
 
 
 @dataclass
+class E2EConfig:
+    """The end-to-end baseline's own part (AIM / TransFuser's GRU waypoint decoder; ``php_cli.model.e2e``)."""
+
+    waypoints: int = 4  # future waypoints predicted (TransFuser: 4)
+    waypoint_dt: float = 0.5  # time between waypoints, the first this far ahead [s] (TransFuser: 0.5 s)
+    hidden: int = 64  # GRU hidden size (AIM / TransFuser: 64)
+    join_dim: int = 256  # first layer of the MLP from the pooled image features to the GRU's state
+    position_scale: float = 10.0  # positions enter the GRU divided by this [m]
+    speed_input: bool = True  # the ego's speed / speed_scale joins the image features (as CILRS's measurement)
+    speed_scale: float = 10.0  # [m/s]
+    wp: float = 1.0  # weight of the L1 on the waypoints [m]
+    signal: float = 0.0  # weight of an auxiliary traffic-light head (cross-entropy); 0: no such head
+
+    def validate(self) -> E2EConfig:
+        for name in ("waypoints", "hidden", "join_dim"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"e2e.{name} must be an integer >= 1, got {value!r}")
+        for name, low in (("waypoint_dt", 0.0), ("position_scale", 0.0), ("speed_scale", 0.0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (
+                isinstance(value, (int, float)) and math.isfinite(value) and value > low
+            ):
+                raise ValueError(f"e2e.{name} must be a finite number > 0, got {value!r}")
+        for name in ("wp", "signal"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"e2e.{name} must be a finite number >= 0, got {value!r}")
+        return self
+
+
+@dataclass
 class ModelConfig:
     """A whole PHP network. Shapes: B frames x 4 cameras x 3 x H x W in, N_d x N_p points out."""
 
     preset: str = "small"  # the preset this config started from (informational)
+    kind: str = "php"  # php (the paper's network) | e2e (the end-to-end waypoint baseline, model.e2e.*)
     backbone: str = "resnet18"  # resnet18 | resnet34 | resnet50
     width: int = 16  # channels of the backbone's first stage (64 in torchvision's ResNets)
     pretrained: str = ""  # a local weights file for the backbone ("" = train from scratch)
@@ -79,12 +119,15 @@ class ModelConfig:
     rff_scale: float = 1.0  # std of the random frequencies, per BEV extent
     min_score: float = 0.5  # existence score from which a predicted lane counts (interpreter, export)
     loss: LossConfig = field(default_factory=LossConfig)
+    e2e: E2EConfig = field(default_factory=E2EConfig)  # read when kind = e2e
 
     @property
     def num_points(self) -> int:
         return self.nd * self.np
 
     def validate(self) -> ModelConfig:
+        if self.kind not in KINDS:
+            raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
         if self.backbone not in BACKBONES:
             raise ValueError(f"backbone must be one of {', '.join(BACKBONES)}, got {self.backbone!r}")
         for name in ("width", "embed_dim", "heads", "ffn_dim", "nd", "target_tokens", "rff_features"):
@@ -121,6 +164,7 @@ class ModelConfig:
         if not 0.0 < self.min_score < 1.0:
             raise ValueError(f"min_score must be in (0, 1), got {self.min_score!r}")
         self.loss.validate()
+        self.e2e.validate()
         return self
 
     def to_dict(self) -> dict[str, Any]:
@@ -178,5 +222,6 @@ def preset(name: str, **overrides: Any) -> ModelConfig:
     """A copy of preset ``name`` with ``overrides`` (field names of :class:`ModelConfig`)."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; presets: {', '.join(PRESETS)}")
-    overrides.setdefault("loss", replace(PRESETS[name].loss))  # a copy: the preset's own stays as it is
+    overrides.setdefault("loss", replace(PRESETS[name].loss))  # copies: the preset's own stay as they are
+    overrides.setdefault("e2e", replace(PRESETS[name].e2e))
     return replace(PRESETS[name], **overrides).validate()

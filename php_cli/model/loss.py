@@ -58,6 +58,8 @@ def plan_loss(logits: torch.Tensor, targets: torch.Tensor, distance: torch.Tenso
 
 
 class PHPLoss(torch.nn.Module):
+    LOGGED = ("loss", *TERMS, "edge_error_m")  # what the training loop logs and validates
+
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
         self.cfg = cfg

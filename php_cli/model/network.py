@@ -18,7 +18,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from php_cli.model.backbone import ResNet, load_weights
+from php_cli.model.backbone import ResNet, camera_features, load_weights
 from php_cli.model.config import ModelConfig
 from php_cli.model.decoder import DoubleEdgeDecoder
 from php_cli.model.encoder import ImageEncoder, feature_grid, ray_features
@@ -89,11 +89,7 @@ class PHPNet(nn.Module):
         self.register_buffer("bev_size", torch.tensor([x1 - x0, y1 - y0], dtype=torch.float32))
 
     def forward(self, images: torch.Tensor, target_point: torch.Tensor) -> dict[str, torch.Tensor]:
-        b, n = images.shape[:2]
-        x = images.flatten(0, 1)
-        x = (x.float() / 255.0 if x.dtype == torch.uint8 else x).contiguous(memory_format=torch.channels_last)
-        feats = self.backbone(x)  # (B*n, C, H/32, W/32)
-        memory = self.encoder(feats.reshape(b, n, *feats.shape[1:]))  # (B, n*h*w, E)
+        memory = self.encoder(camera_features(self.backbone, images))  # (B, n*h*w, E)
         f_de, f_speed, f_traffic = self.decoder(memory)  # (B, nd, np, E), (B, E), (B, E)
         lane = f_de.mean(2)  # (B, nd, E): lane-level features pooled over points
         f_int, f_dir = self.int_branch(lane), self.dir_branch(lane)

@@ -1,4 +1,9 @@
-"""``RUN/curves.png``: the training losses and the validation metrics of a run, from its metrics.jsonl."""
+"""``RUN/curves.png``: the training losses and the validation metrics of a run, from its metrics.jsonl.
+
+A PHP network's run shows its loss terms, the matched edge error and the open-loop metrics;
+an end-to-end run (``model.kind = e2e``) its terms and the waypoints' ADE / FDE [m]. Each
+panel draws the keys the records hold.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +11,10 @@ import json
 import os
 from pathlib import Path
 
+from php_cli.model.e2e import E2E_TERMS
 from php_cli.model.loss import TERMS
 
+ERRORS_M = (("edge_error_m", "edge error"), ("ade_m", "waypoint ADE"), ("fde_m", "waypoint FDE"))  # [m]
 VAL_KEYS = ("map", "f1.int", "f1.dir", "f1.occ", "f1.plan", "signal.accuracy", "signal.red.recall")
 
 
@@ -40,7 +47,7 @@ def draw_curves(metrics: str | os.PathLike, out: str | os.PathLike) -> Path:
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.5))
     ax = axes[0]
     xs = [r["step"] for r in steps]
-    for key in ("loss", *TERMS):
+    for key in ("loss", *TERMS, *(k for k in E2E_TERMS if k not in TERMS)):
         ys = [r.get(key) for r in steps]
         if any(y is not None for y in ys):
             ax.plot(xs, ys, label=key, lw=1.5 if key == "loss" else 0.8)
@@ -49,13 +56,18 @@ def draw_curves(metrics: str | os.PathLike, out: str | os.PathLike) -> Path:
     ax.set_title("training loss terms (unweighted; loss = weighted sum)")
     ax.legend(fontsize=7, ncol=2)
     ax = axes[1]
+    errors = [
+        (k, name) for k, name in ERRORS_M if any(k in r for r in steps) or any(k in r["val"]["loss"] for r in vals)
+    ]
     if vals:
         vx = [r["step"] for r in vals]
         ax.plot(vx, [r["val"]["loss"]["loss"] for r in vals], "o-", label="val loss")
-        ax.plot(vx, [r["val"]["loss"]["edge_error_m"] for r in vals], "s-", label="val edge error [m]")
-    ax.plot(xs, [r.get("edge_error_m") for r in steps], lw=0.8, label="train edge error [m]")
+        for key, name in errors:
+            ax.plot(vx, [r["val"]["loss"].get(key) for r in vals], "s-", label=f"val {name} [m]")
+    for key, name in errors:
+        ax.plot(xs, [r.get(key) for r in steps], lw=0.8, label=f"train {name} [m]")
     ax.set_xlabel("step")
-    ax.set_title("loss and matched edge error")
+    ax.set_title("loss and " + ", ".join(name for _, name in errors))
     ax.legend(fontsize=8)
     ax = axes[2]
     for key in VAL_KEYS:

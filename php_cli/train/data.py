@@ -3,7 +3,9 @@
 :class:`FrameCache` reads one or more labelled datasets (``LabelledDataset.batch``) a
 chunk at a time, resizes every camera image to the network's input size with the same
 function inference uses (``php_cli.model.inputs``) and keeps (N, n_cam, 3, H, W) uint8,
-so the training loop does no JPEG work (20,000 frames x 4 x 128x128 is 3.9 GB).
+so the training loop does no JPEG work (20,000 frames x 4 x 128x128 is 3.9 GB). For the
+end-to-end baseline (``waypoints=(K, dt)``) the labels also hold ``ego_speed`` (N,) [m/s],
+``waypoints`` (N, K, 2) [m] and ``waypoint_valid`` (N, K) (``php_cli.train.waypoints``).
 
 :func:`sample_weights` balances what the training mix under-represents (the signal is
 "none" on most frames, red on 3.3 % of the default town list's and 8.1 % of the
@@ -27,8 +29,10 @@ from php_cli.label.reader import LabelledDataset
 from php_cli.model.inputs import prepare_views
 from php_cli.model.layout import check_fits
 from php_cli.progress import progress_bar
+from php_cli.train.waypoints import dataset_waypoints
 
 LABEL_TENSORS = ("points", "valid", "int", "dir", "occ", "plan", "speed", "signal", "target_point")
+E2E_TENSORS = ("ego_speed", "waypoints", "waypoint_valid")  # the end-to-end baseline's inputs and targets
 
 
 @dataclass
@@ -84,19 +88,29 @@ def load_frames(
     chunk: int = 64,
     progress: bool = True,
     limit: int | None = None,
+    waypoints: tuple[int, float] | None = None,
 ) -> FrameCache:
-    """Decode and resize every frame of ``datasets`` (the first ``limit`` when given) into memory."""
+    """Decode and resize every frame of ``datasets`` (the first ``limit`` when given) into memory.
+
+    :param waypoints: (count, dt [s]) of the expert's future positions to add to the labels (the
+        end-to-end baseline's targets, with the ego's speed); None: the double-edge labels alone
+    """
     total = sum(len(d) for d in datasets)
     total = min(total, limit) if limit else total
     w, h = size
     images = torch.empty((total, len(cameras), 3, h, w), dtype=torch.uint8)
     target = torch.empty((total, 2), dtype=torch.float32)
-    labels: dict[str, list[np.ndarray]] = {k: [] for k in LABEL_TENSORS}
+    keys = (*LABEL_TENSORS, *(E2E_TENSORS if waypoints else ()))
+    labels: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     sources, at = [], 0
     bar = progress_bar(total, "decode", "frame", enabled=progress, leave=False)
     for ds in datasets:
         check_fits("the network", None, cameras, ds.root, None, ds.camera_names)
         n = min(len(ds), total - at)
+        if waypoints:  # from every frame of the dataset, so that a --limit cut keeps the futures it has
+            wp, wp_valid = dataset_waypoints(ds, *waypoints)
+            labels["waypoints"].append(wp[:n])
+            labels["waypoint_valid"].append(wp_valid[:n])
         for start in range(0, n, chunk):
             idx = np.arange(start, min(start + chunk, n))
             b = ds.batch(idx)
@@ -105,6 +119,8 @@ def load_frames(
             target[at : at + k] = torch.from_numpy(np.array(b["target_point"], np.float32))
             for key in LABEL_TENSORS:
                 labels[key].append(np.array(b["label"][key]))
+            if waypoints:
+                labels["ego_speed"].append(np.asarray(b["ego_speed"], np.float32))
             at += k
             bar.update(k)
         sources.append({"path": str(ds.root), "frames": int(n), "fingerprint": _fingerprint(ds)})
@@ -113,6 +129,8 @@ def load_frames(
     bar.close()
     stacked = {k: torch.from_numpy(np.ascontiguousarray(np.concatenate(v))) for k, v in labels.items()}
     stacked["valid"] = stacked["valid"].bool()
+    if waypoints:
+        stacked["waypoint_valid"] = stacked["waypoint_valid"].bool()
     return FrameCache(images, target, stacked, datasets[0].config, tuple(cameras), sources)
 
 

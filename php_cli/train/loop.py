@@ -19,6 +19,10 @@ training and validation frames.
 network, :func:`_restore` loads ``--resume`` / ``--init``, then :func:`_step` per optimiser
 step and :func:`_end_of_epoch` after each epoch (the one :func:`_validate_and_keep_best`).
 
+The network is ``model.kind``'s (``php train --model php|e2e``): the PHP network or the
+end-to-end baseline, built, fed, scored and validated by :mod:`php_cli.train.kinds`; the
+rest of the loop is one for both.
+
 Optimiser (the paper gives none): AdamW, linear warm-up then cosine decay to
 ``min_lr_ratio`` of the peak, gradient clipping by global norm; no weight decay on
 norms, biases and embeddings.
@@ -45,11 +49,10 @@ from php_cli.dataset.format import DatasetError
 from php_cli.label.config import LabelConfig
 from php_cli.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from php_cli.model.config import PRESETS, ModelConfig
-from php_cli.model.inference import outputs_to_numpy, resolve_device
+from php_cli.model.inference import resolve_device
 from php_cli.model.layout import check_fits
-from php_cli.model.loss import TERMS, PHPLoss
-from php_cli.model.network import PHPNet
 from php_cli.progress import progress_bar
+from php_cli.train import kinds
 from php_cli.train.data import FrameCache, load_frames, open_datasets, sample_weights
 
 
@@ -182,39 +185,6 @@ def epoch_indices(weights: torch.Tensor | None, size: int, seed: int, epoch: int
     return torch.multinomial(weights, size, replacement=True, generator=g)
 
 
-def _to(labels: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
-    return {k: v.to(device, non_blocking=True) for k, v in labels.items()}
-
-
-@torch.no_grad()
-def validate(model: PHPNet, loss_fn: PHPLoss, cache: FrameCache, batch_size: int, device: torch.device) -> dict:
-    """Mean loss terms and the open-loop metrics on ``cache``."""
-    from php_cli.evaluate.open_loop import OpenLoopConfig, OpenLoopMetrics
-
-    model.eval()
-    metrics = OpenLoopMetrics(OpenLoopConfig(min_score=float(model.cfg.min_score)))
-    sums: dict[str, float] = {}
-    n = 0
-    for start in range(0, len(cache), batch_size):
-        idx = torch.arange(start, min(start + batch_size, len(cache)))
-        images, target, labels = cache.batch(idx)
-        out = model(images.to(device), target.to(device))
-        terms = loss_fn(out, _to(labels, device))
-        for k in ("loss", *TERMS, "edge_error_m"):
-            sums[k] = sums.get(k, 0.0) + float(terms[k]) * len(idx)
-        n += len(idx)
-        metrics.update(outputs_to_numpy(out), {k: v.numpy() for k, v in labels.items()})
-    model.train()
-    result = {"loss": {k: v / max(n, 1) for k, v in sums.items()}, "frames": n}
-    result.update(metrics.compute())
-    return result
-
-
-def _score(val: dict) -> float:
-    """Higher is better: the mean Chamfer AP (``map``; None without ground truth), else minus the loss."""
-    return float(val["map"]) if val.get("map") is not None else -float(val["loss"]["loss"])
-
-
 # -- the run ----------------------------------------------------------------------------------
 
 
@@ -230,9 +200,11 @@ def _init_config(path: Path, state: dict[str, Any], asked: ModelConfig) -> Model
     """The network config of the checkpoint a run starts from, with the loss weights the run asks for.
 
     The architecture must be the checkpoint's (its weights are loaded strictly); the loss is the
-    run's own (``--set model.loss.*``), and ``--no-hef`` / ``--no-tgp`` must agree with it.
+    run's own (``--set model.loss.*``), and ``--model``, ``--no-hef`` / ``--no-tgp`` must agree with it.
     """
     cfg = _checkpoint_config(path, state)
+    if cfg.kind != asked.kind:
+        raise CheckpointError(path, f"holds a network of model.kind = {cfg.kind}; give --model {cfg.kind}")
     for switch in ("hef", "tgp"):
         if getattr(cfg, switch) != getattr(asked, switch):
             on = "on" if getattr(cfg, switch) else "off"
@@ -334,9 +306,9 @@ class _Run:
     device: torch.device
     cache: FrameCache
     val_cache: FrameCache | None
-    model: PHPNet
+    model: torch.nn.Module  # PHPNet or E2ENet (model.kind)
     net: torch.nn.Module  # the model, or its DDP wrapper
-    loss_fn: PHPLoss
+    loss_fn: torch.nn.Module  # PHPLoss or E2ELoss, whose LOGGED terms the log lines hold
     optimizer: torch.optim.Optimizer
     scheduler: torch.optim.lr_scheduler.LambdaLR
     weights: torch.Tensor | None  # sampling weights (None: whole permutations)
@@ -345,7 +317,7 @@ class _Run:
     steps_per_epoch: int
     record: dict[str, Any]  # config.json, and the part of every checkpoint that is not state
     step: int = 0
-    best: float = -math.inf  # the best validation score so far (:func:`_score`)
+    best: float = -math.inf  # the best validation score so far (``kinds.score``)
     log: Any = None  # metrics.jsonl, open on rank 0
     window: dict[str, float] = field(default_factory=dict)  # loss terms summed since the last log line
     window_start: float = 0.0  # perf_counter at the last log line [s]
@@ -429,12 +401,10 @@ def _setup(
         torch.set_num_threads(max(1, (os.cpu_count() or 1) // world))
 
     show = progress and rank == 0
-    cache = load_frames(train_sets, model_cfg.cameras, model_cfg.image_size, progress=show, limit=limit)
-    val_cache = (
-        load_frames(val_sets, model_cfg.cameras, model_cfg.image_size, progress=show, limit=cfg.val_frames or None)
-        if val_sets
-        else None
-    )
+    frames = dict(cameras=model_cfg.cameras, size=model_cfg.image_size, progress=show,
+                  waypoints=kinds.frame_waypoints(model_cfg))  # fmt: skip
+    cache = load_frames(train_sets, **frames, limit=limit)
+    val_cache = load_frames(val_sets, **frames, limit=cfg.val_frames or None) if val_sets else None
     if resumed is not None:
         check_resume_data(record_path, record, cache.sources, val_cache.sources if val_cache is not None else [])
     rig = train_sets[0].cameras
@@ -442,7 +412,7 @@ def _setup(
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     random.seed(cfg.seed)
-    model = PHPNet(model_cfg, rig).to(device)
+    model = kinds.build_network(model_cfg, rig).to(device)
     optimizer = make_optimizer(model, cfg)
     epoch_size = cfg.epoch_size or len(cache)
     steps_per_epoch = max(1, epoch_size // (cfg.batch_size * world))
@@ -460,7 +430,7 @@ def _setup(
     }
     weights = sample_weights(cache, cfg.balance, cfg.junction_boost) if cfg.balance or cfg.junction_boost else None
     run = _Run(out=out, cfg=cfg, model_cfg=model_cfg, rank=rank, world=world, device=device, cache=cache,
-               val_cache=val_cache, model=model, net=model, loss_fn=PHPLoss(model_cfg).to(device),
+               val_cache=val_cache, model=model, net=model, loss_fn=kinds.build_loss(model_cfg).to(device),
                optimizer=optimizer, scheduler=scheduler, weights=weights, total=total, epoch_size=epoch_size,
                steps_per_epoch=steps_per_epoch, record=record)  # fmt: skip
     return run, resumed, start
@@ -505,9 +475,10 @@ def _step(run: _Run, chunk: torch.Tensor, epoch: int) -> float:
     periodic ``last.pt``; the step's loss."""
     cfg, device = run.cfg, run.device
     images, target, labels = run.cache.batch(chunk)
+    labels = kinds.to_device(labels, device)
     with torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.amp and device.type == "cuda"):
-        outputs = run.net(images.to(device, non_blocking=True), target.to(device))
-    terms = run.loss_fn({k: v.float() for k, v in outputs.items()}, _to(labels, device))
+        outputs = kinds.forward(run.net, run.model_cfg, images.to(device, non_blocking=True), target.to(device), labels)
+    terms = run.loss_fn({k: v.float() for k, v in outputs.items()}, labels)
     run.optimizer.zero_grad(set_to_none=True)
     terms["loss"].backward()
     if cfg.grad_clip:
@@ -516,7 +487,7 @@ def _step(run: _Run, chunk: torch.Tensor, epoch: int) -> float:
     run.scheduler.step()
     run.step += 1
     run.window_samples += len(chunk) * run.world
-    for k in ("loss", *TERMS, "edge_error_m"):
+    for k in run.loss_fn.LOGGED:
         run.window[k] = run.window.get(k, 0.0) + float(terms[k].detach())
     if run.step % cfg.log_every == 0 or run.step == run.total:
         dt = time.perf_counter() - run.window_start
@@ -535,10 +506,10 @@ def _validate_and_keep_best(run: _Run, epoch: int) -> None:
     """Validate (rank 0, with ``--val``), log it, and write ``best.pt`` when it is the best so far."""
     if run.val_cache is None or run.rank != 0:
         return
-    result = validate(run.model, run.loss_fn, run.val_cache, max(run.cfg.batch_size, 8), run.device)
+    result = kinds.validate(run.model, run.loss_fn, run.val_cache, max(run.cfg.batch_size, 8), run.device)
     run.write({"step": run.step, "epoch": epoch, "val": result})
-    if _score(result) > run.best:
-        run.best = _score(result)
+    if kinds.score(result) > run.best:
+        run.best = kinds.score(result)
         run.checkpoint("best.pt", epoch)
 
 
@@ -622,5 +593,6 @@ def _end(run: _Run, finished: bool) -> dict[str, Any]:
         "finished": finished,
         "frames": len(run.cache),
         "preset": run.model_cfg.preset,
+        "model": run.model_cfg.kind,
         "best_score": run.best if math.isfinite(run.best) else None,
     }
