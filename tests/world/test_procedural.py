@@ -34,8 +34,10 @@ _SPAN = os.environ.get("PHP_PROC_SEEDS", "24").split(":")
 SEEDS = list(range(int(_SPAN[0]), int(_SPAN[1])) if len(_SPAN) == 2 else range(int(_SPAN[0])))
 
 
-@pytest.fixture(params=SEEDS, ids=[f"proc-{s}" for s in SEEDS])
+@pytest.fixture(scope="module", params=SEEDS, ids=[f"proc-{s}" for s in SEEDS])
 def town(request):
+    # Module scope: pytest runs every test of one seed together, so each town is built once
+    # (get_town keeps only the last few generated towns).
     return get_town(f"proc-{request.param}")
 
 

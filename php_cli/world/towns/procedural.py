@@ -1,39 +1,19 @@
 """Procedurally generated training towns: :func:`generate` draws a town from a seed.
 
-A generated town (named ``proc-<seed>``) is a jittered grid of junctions built with the
-town kit (:class:`~php_cli.world.towns.kit.Layout`), so it has everything a hand-made
-town has: connected lanes, junction connectors and conflict zones, stop lines and a
-light per approach on signalised junctions, priority rules on the rest, crosswalks
-with walkers, U-turn bulbs at dead ends, speed limits by road class. What varies, each
-draw from one ``numpy`` generator seeded by ``seed`` (:class:`ProceduralSpec` sets the
-ranges and shares):
-
-- grid: 3-4 junction columns and rows, the distance between grid lines drawn per gap
-  (jittered block sizes), each junction moved off its grid point (``jitter``); a link
-  whose ends sit apart across its line becomes an S-curve, and a share of the others
-  bend out and back (``bends``);
-- links left out (``missing_links``, never cutting the town in two): T-junctions, bends
-  where a grid node keeps two roads, dead ends with a U-turn bulb where it keeps one;
-  spur roads off the edge of the town ending in a bulb (``dead_ends``);
-- road classes per grid line: 1+1 streets, 2+2 arterials (``two_by_two``), now and then
-  two neighbouring inner lines as a one-way pair (``one_way_pair``);
-- junctions: signalised (``signalised``, crosswalks on ``crosswalks`` of them), the rest
-  priority with the arterial (or the straight road of a T) as the major road, now and
-  then one roundabout (``roundabout``);
-- now and then an arterial on the town's edge with a collector road: an exit from its
-  rightmost lane and, further on, a merge back into it (``merge``, junction kind
-  ``"merge"``, as the ``highway`` town's ramps).
-
-Every draw is checked (every lane has a successor, every lane reaches every other); a
-draw that fails is drawn again from the next stream of the same seed, so a seed always
-gives the same town. The held-out ``city`` cannot come out of it: it has two roundabouts
-outside its grid, a generated town at most one, on a grid node.
-
-Not built, because the kit cannot: all-way stops (the kit's unsignalised junctions all
-have a major road; without one, the right-of-way rule is straight-on before turning,
-not first come first served), multi-lane roundabouts (the ring has one lane),
-diagonal streets and junctions of five arms or more (grid links only), lane drops
-(a road has as many lanes from end to end).
+A generated town (``proc-<seed>``) is a jittered grid of junctions built with the town kit
+(:class:`~php_cli.world.towns.kit.Layout`), so it has what a hand-made town has: connected
+lanes, junction connectors and conflict zones, a light per approach on signalised
+junctions, a major road on the others, crosswalks with walkers, U-turn bulbs at dead
+ends, speed limits by road class. Drawn from one generator seeded by the seed, in a fixed
+order (:class:`ProceduralSpec` sets the sizes and shares): block sizes and junction
+jitter (S-curves where a link's ends sit apart), links left out (T-junctions, bends, dead
+ends) and spurs off the edge, a road class per grid line (1+1, 2+2, a one-way pair),
+signalised or priority junctions and now and then a roundabout, bends out and back, and
+now and then an edge arterial with a collector lane (an exit and a merge, as the
+``highway`` town's ramps). A draw that fails its checks (:func:`usable`) is drawn again
+from the next stream of the same seed. docs/world.md ("Generated towns") has the steps,
+the spec and what the kit cannot build (all-way stops, multi-lane roundabouts, lane drops,
+diagonal streets, junctions of five arms or more).
 """
 
 from __future__ import annotations
@@ -337,6 +317,8 @@ class _Plan:
             choice = [k for k in junctions if k != roundabout]
             node = self.nodes[choice[int(rng.integers(len(choice)))]]
             node.kind, node.crosswalks = "signalised", True
+        elif not any(self.nodes[k].crosswalks for k in lit):
+            self.nodes[lit[int(rng.integers(len(lit)))]].crosswalks = True
 
     def _match_lanes(self) -> None:
         """Widen 1+1 roads to 2+2 where a junction would leave a lane without a way on.
