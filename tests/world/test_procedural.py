@@ -130,7 +130,7 @@ def test_traffic_spawns_and_walkers_cross(town):
     t = (plan.groups * slot - plan.offset) % cycle + 0.05
     assert walk_state(plan, t)[0]
     quiet.lights.update(t)
-    quiet.walkers.rate = 5.0
+    quiet.walkers.rate = 20.0  # walkers per crosswalk and phase (Poisson): none with odds 2e-9
     quiet.walkers.update(quiet.lights, (cw.start + cw.end) / 2, 0.1)
     assert any(w.crosswalk is cw for w in quiet.walkers.walkers)
 
