@@ -175,6 +175,13 @@ def set_rng_state(state: dict[str, Any]) -> None:
 # -- epochs ---------------------------------------------------------------------------------
 
 
+def rank_share(step_frames: torch.Tensor, rank: int, world: int) -> torch.Tensor:
+    """Process ``rank``'s part of one optimiser step's frames: ``batch_size`` each when the step is full,
+    else the step's frames split as evenly as they go (an epoch smaller than batch x processes)."""
+    n = len(step_frames)
+    return step_frames[n * rank // world : n * (rank + 1) // world]
+
+
 def epoch_indices(weights: torch.Tensor | None, size: int, seed: int, epoch: int, frames: int) -> torch.Tensor:
     """The ``size`` frames of epoch ``epoch`` out of ``frames``: draws by ``weights`` (with replacement),
     or, without weights, whole permutations of the frames one after another."""
@@ -397,8 +404,9 @@ def _setup(
         device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", rank)))
     if cfg.workers:
         torch.set_num_threads(cfg.workers)
-    elif world > 1 and device.type == "cpu":
-        torch.set_num_threads(max(1, (os.cpu_count() or 1) // world))
+    elif world > 1 and device.type == "cpu":  # the CPUs this process may use, shared by the processes of its node
+        local = int(os.environ.get("LOCAL_WORLD_SIZE", world))
+        torch.set_num_threads(max(1, len(os.sched_getaffinity(0)) // max(1, local)))
 
     show = progress and rank == 0
     frames = dict(cameras=model_cfg.cameras, size=model_cfg.image_size, progress=show,
@@ -415,6 +423,8 @@ def _setup(
     model = kinds.build_network(model_cfg, rig).to(device)
     optimizer = make_optimizer(model, cfg)
     epoch_size = cfg.epoch_size or len(cache)
+    if epoch_size < world:
+        raise ConfigError("epoch_size", f"an epoch of {epoch_size} frames leaves some of the {world} processes nothing")
     steps_per_epoch = max(1, epoch_size // (cfg.batch_size * world))
     total = cfg.steps or cfg.epochs * steps_per_epoch
     scheduler = torch.optim.lr_scheduler.LambdaLR(
@@ -554,7 +564,7 @@ def train(
         if order_epoch != epoch:
             order, order_epoch = epoch_indices(run.weights, run.epoch_size, cfg.seed, epoch, len(run.cache)), epoch
         b = run.step - epoch * run.steps_per_epoch
-        chunk = order[b * per_step : (b + 1) * per_step][run.rank * cfg.batch_size : (run.rank + 1) * cfg.batch_size]
+        chunk = rank_share(order[b * per_step : (b + 1) * per_step], run.rank, run.world)
         loss = _step(run, chunk, epoch)
         bar.update(1)
         bar.set_postfix(loss=f"{loss:.3f}", refresh=False)  # shown at the next redraw, not a line per step

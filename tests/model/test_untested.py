@@ -26,7 +26,7 @@ from php_cli.model.inputs import prepare_views, resize_image
 from php_cli.model.network import PHPNet
 from php_cli.sensors.camera import CameraRig
 from php_cli.train.data import FrameCache, load_frames, open_datasets, sample_weights
-from php_cli.train.loop import epoch_indices, lr_factor
+from php_cli.train.loop import epoch_indices, lr_factor, rank_share
 
 # -- backbone.load_weights -----------------------------------------------------------------
 
@@ -257,3 +257,13 @@ def test_open_loop_through_the_cli_reads_the_checkpoint_from_stdin(labelled8, ti
     doc = json.loads(result.stdout)
     assert doc["frames"] == 8 and doc["config"]["min_score"] == 0.5
     assert doc["checkpoint"] == str(tiny_checkpoint)
+
+
+def test_rank_share_gives_each_process_its_batch_and_splits_a_short_step_evenly():
+    full = torch.arange(32)  # batch 16 on 2 processes: rank 0 frames 0-15, rank 1 frames 16-31, as before
+    assert rank_share(full, 0, 2).tolist() == list(range(16)) and rank_share(full, 1, 2).tolist() == list(range(16, 32))
+    # An epoch of 5 frames under 2 processes used to leave rank 1 an empty batch (torch.cat of nothing):
+    # now 2 and 3 frames, none twice, none left out.
+    short = torch.arange(5)
+    assert rank_share(short, 0, 2).tolist() == [0, 1] and rank_share(short, 1, 2).tolist() == [2, 3, 4]
+    assert rank_share(short, 0, 1).tolist() == [0, 1, 2, 3, 4]  # one process: the whole step
