@@ -1,7 +1,7 @@
 """Generated towns: the hand-made towns' invariants over many seeds, the spec's features, the
 registry, determinism, and that the held-out ``city`` never comes out.
 
-The invariants run over ``PHP_PROC_SEEDS`` seeds (default 24, about 40 s of CPU here);
+The invariants run over ``PHP_PROC_SEEDS`` seeds (default 24, under 30 s of CPU here);
 ``PHP_PROC_SEEDS=200 pytest tests/world/test_procedural.py`` is the issue's 200-seed check, and
 ``PHP_PROC_SEEDS=100:200`` runs seeds 100..199 (to split it over processes).
 """
