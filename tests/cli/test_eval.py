@@ -140,7 +140,7 @@ def test_bad_input_is_one_line_and_writes_nothing(suite, tmp_path, monkeypatch):
         (["--suite", suite], "--agent: missing"),
         (["--agent", "autopilot", "--suite", suite, "--routes", "5:9"], "--routes '5:9'"),
         (["--agent", "autopilot", "--suite", suite, "--agent-hz", "0"], "--agent-hz"),
-        (["--agent", "autopilot", "--checkpoint", suite, "--suite", suite], "only the php agent"),
+        (["--agent", "autopilot", "--checkpoint", suite, "--suite", suite], "--checkpoint: only the php and e2e agents"),
         (["--agent", "privileged", "--min-score", "0.3", "--suite", suite], "--min-score: only the php agent"),
         (["--agent", "autopilot", "--min-score", "1.5", "--suite", suite], "--min-score"),
         (["--agent", "privileged", "--plan-fallback", "0.3", "--suite", suite], "--plan-fallback: only the php agent"),

@@ -64,7 +64,7 @@ def test_train_preset_is_a_choice_and_eval_marks_agent_and_suite_required():
     bad = CliRunner().invoke(cli, ["train", "x", "-o", "y", "--preset", "huge"])
     assert bad.exit_code == 2 and bad.stderr == "Error: --preset: must be one of paper, small, tiny, not 'huge'\n"
     text = help_text("eval")
-    for option in ("--agent php|privileged|autopilot", "--suite TEXT"):
+    for option in ("--agent php|e2e|privileged|autopilot", "--suite TEXT"):
         assert re.search(re.escape(option) + r" [^[]*\[required but with --open-loop or --merge\]", text), option
 
 
