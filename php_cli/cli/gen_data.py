@@ -77,7 +77,7 @@ def gen_data(ctx: click.Context, **params: Any) -> None:
     Example:
       php gen-data -o raw
       php gen-data --towns highway,suburb --episodes 40 --frames 60 --workers 2 -o raw
-      php gen-data --towns procedural:200,city --episodes 400 -o raw-proc
+      php gen-data --towns procedural:200,suburb --episodes 400 -o raw-proc
       php gen-data -o raw-part1 --num-shards 4 --shard-index 1 --seed 7
       php gen-data -o raw --set traffic.max_cars=20 --set pedestrians=false
       php gen-data -o raw --resume          # after a crash: finish the same run
