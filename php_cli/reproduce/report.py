@@ -238,6 +238,16 @@ def write_results(out: Path) -> Path:
     return path
 
 
+def _finish(fig, path: Path) -> Path:
+    """Lay out, write and close ``fig``; its path."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def draw_figures(plan: Plan, out: Path, found: dict) -> list[Path]:
     import matplotlib
 
@@ -265,10 +275,7 @@ def draw_figures(plan: Plan, out: Path, found: dict) -> list[Path]:
         ax.set_ylim(0, 105)
         ax.legend(ncol=len(names), fontsize=8)
         ax.set_title("DS per suite and row (bars: mean over seeds; whiskers: lowest and highest seed)")
-        fig.tight_layout()
-        paths.append(fig_dir / "ds_per_suite.png")
-        fig.savefig(paths[-1], dpi=90)
-        plt.close(fig)
+        paths.append(_finish(fig, fig_dir / "ds_per_suite.png"))
 
         fig, ax = plt.subplots(figsize=(10, 4))
         width = 0.8 / len(INFRACTIONS)
@@ -283,10 +290,7 @@ def draw_figures(plan: Plan, out: Path, found: dict) -> list[Path]:
         ax.set_ylabel("per km driven (all suites)")
         ax.legend(fontsize=8)
         ax.set_title("infractions per kind")
-        fig.tight_layout()
-        paths.append(fig_dir / "infractions.png")
-        fig.savefig(paths[-1], dpi=90)
-        plt.close(fig)
+        paths.append(_finish(fig, fig_dir / "infractions.png"))
 
     runs = [(v.name, out / "train" / v.name / "metrics.jsonl") for v in plan.variants]
     runs = [(n, p) for n, p in runs if p.exists()]
@@ -300,10 +304,7 @@ def draw_figures(plan: Plan, out: Path, found: dict) -> list[Path]:
         ax.set_ylabel("training loss")
         ax.legend(fontsize=8)
         ax.set_title("training curves of every variant")
-        fig.tight_layout()
-        paths.append(fig_dir / "training_curves.png")
-        fig.savefig(paths[-1], dpi=90)
-        plt.close(fig)
+        paths.append(_finish(fig, fig_dir / "training_curves.png"))
     grid = draw_stills(out, fig_dir)
     return paths + ([grid] if grid else [])
 
@@ -329,11 +330,7 @@ def draw_stills(out: Path, fig_dir: Path, fractions: tuple[float, ...] = (0.2, 0
             ax.set_axis_off()
             ax.set_title(f"{video.parts[-3]} route {video.stem}, {f:.0%} of the video", fontsize=8)
         cap.release()
-    fig.tight_layout()
-    path = fig_dir / "stills.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _finish(fig, fig_dir / "stills.png")
 
 
 def main(argv: list[str] | None = None) -> None:
