@@ -55,10 +55,10 @@ def test_waypoints_the_recording_does_not_reach_are_left_out():
           "signal": torch.tensor([0])}  # fmt: skip
     out = loss(outputs, gt)
     assert float(out["wp"].detach()) == pytest.approx(0.5) and float(out["ade_m"]) == pytest.approx(1.0)
-    assert float(out["signal"]) == 0.0  # no head, no term
+    assert float(out["signal"].detach()) == 0.0  # no head, no term
     out["loss"].backward()  # and a frame with no valid waypoint at all still has a graph
     none = loss(outputs, {**gt, "waypoint_valid": torch.tensor([[False, False]])})
-    assert float(none["loss"]) == 0.0
+    assert float(none["loss"].detach()) == 0.0
     none["loss"].backward()
 
 
