@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shlex
 import sys
 from pathlib import Path
@@ -50,7 +51,7 @@ def main(quick: bool, out: Path, dry_run: bool) -> None:
         click.echo(f"Error: {e}", err=True)
         sys.exit(2)
     path = write_results(out)
-    click.echo(f'{{"out": "{out}", "results": "{path}", "ran": {counts["ran"]}, "skipped": {counts["skipped"]}}}')
+    click.echo(json.dumps({"out": str(out), "results": str(path), **counts}))
 
 
 if __name__ == "__main__":

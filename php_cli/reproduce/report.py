@@ -13,13 +13,15 @@ from __future__ import annotations
 
 import json
 import subprocess
+import time
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from php_cli.reproduce.plan import ROW_ORDER, Plan, Row
+from php_cli.reproduce.plan import ROW_ORDER, Plan, Row, Size, Variant
+from php_cli.reproduce.steps import all_steps
 
 # The paper's Table IV (ablation): (RC, DS, IS) per column, in percent.
 PAPER_TABLE_IV = {
@@ -47,8 +49,6 @@ def _read(path: Path) -> Any:
 
 
 def load_plan(out: Path) -> Plan | None:
-    from php_cli.reproduce.plan import Size, Variant
-
     doc = _read(out / "plan.json")
     if not isinstance(doc, dict):
         return None
@@ -175,8 +175,6 @@ def table_open_loop(plan: Plan, out: Path) -> list[str]:
 
 
 def missing(plan: Plan, out: Path) -> list[str]:
-    from php_cli.reproduce.steps import all_steps
-
     return [s.name for s in all_steps(plan, out) if not (out / "steps" / f"{s.name}.json").exists()]
 
 
@@ -210,7 +208,7 @@ def write_results(out: Path) -> Path:
         stage[next(p for p in ("data", "label", "train", "open-loop", "eval", "stills") if name.startswith(p))] += wall
     text = [f"# Results of `examples/reproduce.sh` at size `{plan.size.name}`", "",
             f"Written by `python -m php_cli.reproduce.report {out}` at commit {_commit()} on "
-            f"{__import__('time').strftime('%Y-%m-%d')}. Every command is in `{out / 'commands.sh'}`; every figure below "
+            f"{time.strftime('%Y-%m-%d')}. Every command is in `{out / 'commands.sh'}`; every figure below "
             "comes from the run folders under it. A row driven with several seeds shows the mean and [lowest, "
             "highest] seed. IS is in percent, as in the paper."
             + (f" Each suite is cut to its first {plan.size.routes} route(s) at this size." if plan.size.routes else ""),
