@@ -53,25 +53,31 @@ submit() { # EXTRA_ARGS_VAR sbatch-args...: the id of the job submitted
 }
 after() { [[ -z $1 ]] || echo "--dependency=afterok:$1"; }
 
+# array_then_merge SBATCH_VAR TASKS ARRAY_FILE MERGE_FILE AFTER_ID: an array of TASKS (after job AFTER_ID,
+# when given), then MERGE_FILE once every task has succeeded; prints "ARRAY_ID MERGE_ID".
+array_then_merge() {
+  local array merge
+  # shellcheck disable=SC2046  # after prints one word or none
+  array=$(submit "$1" --array="0-$(($2 - 1))" --output="$OUT/logs/%x-%A_%a.out" \
+    $(after "$5") "$CLUSTER_DIR/$3") || return
+  merge=$(submit MERGE_SBATCH --dependency="afterok:$array" --output="$OUT/logs/%x-%j.out" \
+    "$CLUSTER_DIR/$4") || return
+  echo "$array $merge"
+}
+
 # slurm_STAGE AFTER_ID: submit the stage (after job AFTER_ID, when given); print its last job's id.
 slurm_gen_data() {
-  local gen merge
-  # shellcheck disable=SC2046  # after prints one word or none
-  gen=$(submit GEN_SBATCH --array="0-$((NUM_SHARDS - 1))" --output="$OUT/logs/%x-%A_%a.out" \
-    $(after "$1") "$CLUSTER_DIR/gen_data.sbatch")
-  merge=$(submit MERGE_SBATCH --dependency="afterok:$gen" --output="$OUT/logs/%x-%j.out" \
-    "$CLUSTER_DIR/merge_label.sbatch")
+  local ids gen merge
+  ids=$(array_then_merge GEN_SBATCH "$NUM_SHARDS" gen_data.sbatch merge_label.sbatch "$1")
+  read -r gen merge <<<"$ids"
   say "gen-data: array job $gen ($NUM_SHARDS shards -> $OUT/part-*); merge and label: job $merge -> $OUT/labelled"
   echo "$merge"
 }
 
 slurm_eval() {
-  local array merge
-  # shellcheck disable=SC2046
-  array=$(submit EVAL_SBATCH --array="0-$((NUM_SLICES - 1))" --output="$OUT/logs/%x-%A_%a.out" \
-    $(after "$1") "$CLUSTER_DIR/eval.sbatch")
-  merge=$(submit MERGE_SBATCH --dependency="afterok:$array" --output="$OUT/logs/%x-%j.out" \
-    "$CLUSTER_DIR/eval_merge.sbatch")
+  local ids array merge
+  ids=$(array_then_merge EVAL_SBATCH "$NUM_SLICES" eval.sbatch eval_merge.sbatch "$1")
+  read -r array merge <<<"$ids"
   say "eval: array job $array ($NUM_SLICES slices of routes $lo:$hi of $SUITE); merge: job $merge -> $EVAL_DIR/all"
   echo "$merge"
 }
