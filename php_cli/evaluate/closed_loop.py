@@ -313,9 +313,10 @@ _WORKER: dict[str, Any] = {}
 def _init_worker(
     spec: AgentSpec, config: EvalConfig, out: str, record: bool, progress: str | None = None, period: float = 0.0
 ) -> None:
-    import torch
+    if spec.kind in ("php", "e2e"):  # the agents without a network never load torch
+        import torch
 
-    torch.set_num_threads(1)
+        torch.set_num_threads(1)
     _WORKER.update(agent=spec.make(), config=config, out=Path(out), record=record, progress=progress, period=period)
 
 

@@ -13,11 +13,12 @@ from __future__ import annotations
 import io
 import os
 from pathlib import Path
-from typing import Any
-
-import torch
+from typing import TYPE_CHECKING, Any
 
 from php_cli.dataset.format import DatasetError, atomic_file
+
+if TYPE_CHECKING:
+    import torch
 
 FORMAT = "php-checkpoint/1"
 
@@ -31,6 +32,8 @@ def save_checkpoint(state: dict[str, Any], path: str | os.PathLike) -> Path:
     same folder, then a rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    import torch  # here, not at the top: the agents without a network (privileged, autopilot) never load it
+
     with atomic_file(path) as f:
         torch.save({"format": FORMAT, **state}, f)
     return path
@@ -60,6 +63,8 @@ def checkpoint_from_bytes(
     """The checkpoint dict of a file's ``data`` (read from ``path``, which messages name), checked as
     :func:`load_checkpoint` checks it."""
     path = Path(path)
+    import torch
+
     try:
         state = torch.load(io.BytesIO(data), map_location=map_location, weights_only=True)
     except Exception as e:  # torch raises RuntimeError, EOFError, UnpicklingError, ... for bad files
