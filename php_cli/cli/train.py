@@ -73,8 +73,8 @@ def _train_config_class():
 @output_option(what="run folder (checkpoints, metrics.jsonl, curves.png)")
 @click.option("--val", "val", default=None, metavar="LABELLED", help="Labelled dataset validated on after each epoch.")
 @click.option("--resume", is_flag=True, help="Continue the run in -o from its last.pt, on the same datasets with the "
-              "same settings; only --steps, --epochs, --stop-after, --checkpoint-every, --log-every, --workers and "
-              "--device may change.")  # fmt: skip
+              "same settings; only --steps, --epochs, --stop-after, --checkpoint-every, --log-every, --workers, "
+              "--device and --image-cache may change.")  # fmt: skip
 @click.option("--overwrite", is_flag=True, help="Replace a non-empty run folder.")
 @click.option("--limit", type=click.IntRange(min=1), default=None, help="Use only the first N training frames.")
 @click.option("--model", "model_kind", type=click.Choice(("php", "e2e")), default=None,

@@ -271,25 +271,27 @@ class LabelledDataset:
         _, _, _, _, shard, row = self._rows([i])
         return scenes_from_columns(self._raw_rows.take(shard, row, SCENE_COLUMNS))[0]
 
-    def batch(self, indices: Sequence[int] | np.ndarray) -> dict[str, Any]:
+    def batch(self, indices: Sequence[int] | np.ndarray, images: bool = True) -> dict[str, Any]:
         """Frames ``indices`` stacked, everything training needs.
 
+        :param images: False: no image is read or decoded (``images`` is empty)
         :return: ``episode_index`` (B,) and ``frame_index`` (B,) int64; ``images``: camera name
             -> (B, H, W, 3) uint8 RGB; ``target_point`` (B, 2) float32 [m], ego frame;
             ``ego_speed`` (B,) float32 [m/s]; ``label``: ``LABEL_KEYS`` -> (B, ...) arrays
         """
         e, within, _, _, shard, row = self._rows(indices)
-        columns = [IMAGE_PREFIX + n for n in self.camera_names] + [self._speed]
+        cameras = self.camera_names if images else ()
+        columns = [IMAGE_PREFIX + n for n in cameras] + [self._speed]
         columns += [self._target] if self._target else []
         table = self._raw_rows.take(shard, row, columns)
         label = self.labels_batch(indices)
-        images = {}
-        for name in self.camera_names:
+        decoded_views = {}
+        for name in cameras:
             data = table.column(IMAGE_PREFIX + name).to_pylist()
             decoded = [decode_image(b, shard_path(self.raw.root, s)) for b, s in zip(data, shard.tolist(), strict=True)]
             if len({im.shape for im in decoded}) > 1:
                 raise DatasetError(self.raw.root, f"camera {name!r} images differ in size within one batch")
-            images[name] = np.stack(decoded) if decoded else np.zeros((0, 0, 0, 3), np.uint8)
+            decoded_views[name] = np.stack(decoded) if decoded else np.zeros((0, 0, 0, 3), np.uint8)
         if self._target:
             target = np.asarray(table.column(self._target).to_pylist(), np.float32).reshape(-1, 2)
         else:
@@ -297,11 +299,21 @@ class LabelledDataset:
         return {
             "episode_index": self._episode[e].copy(),
             "frame_index": within,
-            "images": images,
+            "images": decoded_views,
             "target_point": target,
             "ego_speed": np.asarray(table.column(self._speed).to_numpy(zero_copy_only=False), np.float32),
             "label": label,
         }
+
+    def encoded_images(self, indices: Sequence[int] | np.ndarray, cameras: Sequence[str]) -> dict[str, list[bytes]]:
+        """The stored (JPEG or PNG) bytes of ``cameras``' images of frames ``indices``, undecoded: camera
+        name -> B byte strings (``decode_image`` turns one into the pixels :meth:`batch` gives)."""
+        _, _, _, _, shard, row = self._rows(indices)
+        missing = [c for c in cameras if c not in self.camera_names]
+        if missing:
+            raise DatasetError(self.raw.root, f"has no camera {', '.join(map(repr, missing))}")
+        table = self._raw_rows.take(shard, row, [IMAGE_PREFIX + n for n in cameras])
+        return {name: table.column(IMAGE_PREFIX + name).to_pylist() for name in cameras}
 
     def frame(self, i: int) -> dict[str, Any]:
         """Frame ``i``: as :meth:`batch` for one frame, with ``label`` a :class:`DoubleEdgeLabel`."""

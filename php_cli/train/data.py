@@ -1,9 +1,14 @@
-"""Training frames in memory: images decoded and resized once, labels as tensors.
+"""Training frames in memory: images decoded and resized once (or kept encoded), labels as tensors.
 
 :class:`FrameCache` reads one or more labelled datasets (``LabelledDataset.batch``) a
-chunk at a time, resizes every camera image to the network's input size with the same
-function inference uses (``php_cli.model.inputs``) and keeps (N, n_cam, 3, H, W) uint8,
-so the training loop does no JPEG work (20,000 frames x 4 x 128x128 is 3.9 GB). For the
+chunk at a time. With ``image_cache="decoded"`` it resizes every camera image to the
+network's input size with the same function inference uses (``php_cli.model.inputs``)
+and keeps (N, n_cam, 3, H, W) uint8, so the training loop does no JPEG work (40,000
+frames x 5 x 128x128 is 9.8 GB). With ``"jpeg"`` it keeps the datasets' own encoded bytes
+(:class:`EncodedViews`, about a sixth of that at 224x224) and decodes and resizes each
+batch when it is drawn: the same pixels, bought with decode time per step instead of
+memory. ``"auto"`` (:func:`choose_image_cache`) keeps them decoded when that takes at most
+half the memory the machine has free. For the
 end-to-end baseline (``waypoints=(K, dt)``) the labels also hold ``ego_speed`` (N,) [m/s],
 ``waypoints`` (N, K, 2) [m] and ``waypoint_valid`` (N, K) (``php_cli.train.waypoints``).
 
@@ -17,6 +22,7 @@ times ``1 + junction_boost`` when it holds a junction lane.
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -25,19 +31,98 @@ import torch
 
 from php_cli.dataset.format import DatasetError
 from php_cli.label.config import LabelConfig
-from php_cli.label.reader import LabelledDataset
-from php_cli.model.inputs import prepare_views
+from php_cli.label.reader import LabelledDataset, decode_image
+from php_cli.model.inputs import prepare_views, resize_image
 from php_cli.model.layout import check_fits
 from php_cli.progress import progress_bar
 from php_cli.train.waypoints import dataset_waypoints
 
 LABEL_TENSORS = ("points", "valid", "int", "dir", "occ", "plan", "speed", "signal", "target_point")
 E2E_TENSORS = ("ego_speed", "waypoints", "waypoint_valid")  # the end-to-end baseline's inputs and targets
+IMAGE_CACHES = ("auto", "decoded", "jpeg")
+
+
+class EncodedViews:
+    """(N, n_cam) camera images kept as encoded bytes in one buffer; indexing decodes and resizes.
+
+    ``views[idx]`` (idx: (B,) frame numbers; a single number gives one (n_cam, 3, h, w)
+    frame) is the (B, n_cam, 3, h, w) uint8 tensor that decoding every image once and
+    indexing the stack would give: the same ``decode_image`` and ``resize_image`` calls,
+    made per draw.
+    """
+
+    def __init__(self, n_cam: int, size: tuple[int, int]) -> None:
+        self.n_cam, self.size = int(n_cam), (int(size[0]), int(size[1]))
+        self._parts: list[bytes] = []
+        self._lengths: list[int] = []
+        self.buffer = np.zeros(0, np.uint8)
+        self.offsets = np.zeros(1, np.int64)
+
+    def append(self, frames: Sequence[Sequence[bytes]]) -> None:
+        """Add frames, each its n_cam images' bytes in camera order (then :meth:`seal`)."""
+        for views in frames:
+            if len(views) != self.n_cam:
+                raise ValueError(f"a frame has {len(views)} images, not {self.n_cam}")
+            self._parts.extend(views)
+            self._lengths.extend(len(b) for b in views)
+
+    def seal(self) -> EncodedViews:
+        """Join the appended bytes into one buffer (no per-image Python objects kept)."""
+        self.buffer = np.frombuffer(b"".join(self._parts), np.uint8)
+        self.offsets = np.concatenate([[0], np.cumsum(self._lengths, dtype=np.int64)])
+        self._parts, self._lengths = [], []
+        return self
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.buffer.nbytes + self.offsets.nbytes)
+
+    def __len__(self) -> int:
+        return (len(self.offsets) - 1) // self.n_cam
+
+    def __getitem__(self, idx: torch.Tensor | np.ndarray | Sequence[int]) -> torch.Tensor:
+        scalar = np.ndim(idx) == 0
+        frames = np.asarray(idx, np.int64).reshape(-1)
+        n = len(self)
+        if np.any((frames < 0) | (frames >= n)):
+            raise IndexError(f"frame index out of range for {n} cached frames")
+        w, h = self.size
+        out = np.empty((len(frames), self.n_cam, 3, h, w), np.uint8)
+        for i, f in enumerate(frames.tolist()):
+            for c in range(self.n_cam):
+                j = f * self.n_cam + c
+                image = decode_image(self.buffer[self.offsets[j] : self.offsets[j + 1]].tobytes(), "the image cache")
+                out[i, c] = resize_image(image, self.size).transpose(2, 0, 1)
+        return torch.from_numpy(out[0] if scalar else out)
+
+
+def available_memory() -> int:
+    """Bytes of memory free for new work (``MemAvailable``; 0 when it cannot be read)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 0
+
+
+def choose_image_cache(mode: str, frames: int, n_cam: int, size: tuple[int, int], free: int | None = None) -> str:
+    """``mode`` as given, or for ``"auto"``: ``"decoded"`` when the decoded frames (frames x n_cam x 3 x w x
+    h bytes) take at most half of ``free`` (default: :func:`available_memory`; unknown: decoded), else ``"jpeg"``."""
+    if mode not in IMAGE_CACHES:
+        raise ValueError(f"image_cache must be one of {', '.join(IMAGE_CACHES)}, not {mode!r}")
+    if mode != "auto":
+        return mode
+    free = available_memory() if free is None else free
+    need = frames * n_cam * 3 * int(size[0]) * int(size[1])
+    return "decoded" if not free or need <= free // 2 else "jpeg"
 
 
 @dataclass
 class FrameCache:
-    images: torch.Tensor  # (N, n_cam, 3, H, W) uint8
+    images: torch.Tensor | EncodedViews  # (N, n_cam, 3, H, W) uint8, or the same kept encoded
     target_point: torch.Tensor  # (N, 2) float32 [m]
     labels: dict[str, torch.Tensor]  # LABEL_TENSORS -> (N, ...)
     label_config: LabelConfig
@@ -45,7 +130,7 @@ class FrameCache:
     sources: list[dict]  # per dataset: path, frames, fingerprint
 
     def __len__(self) -> int:
-        return int(self.images.shape[0])
+        return len(self.images)
 
     def batch(self, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         return self.images[idx], self.target_point[idx], {k: v[idx] for k, v in self.labels.items()}
@@ -89,16 +174,25 @@ def load_frames(
     progress: bool = True,
     limit: int | None = None,
     waypoints: tuple[int, float] | None = None,
+    image_cache: str = "decoded",
 ) -> FrameCache:
-    """Decode and resize every frame of ``datasets`` (the first ``limit`` when given) into memory.
+    """Read every frame of ``datasets`` (the first ``limit`` when given) into memory.
 
     :param waypoints: (count, dt [s]) of the expert's future positions to add to the labels (the
         end-to-end baseline's targets, with the ego's speed); None: the double-edge labels alone
+    :param image_cache: ``"decoded"`` (decode and resize now), ``"jpeg"`` (keep the bytes, decode per
+        batch) or ``"auto"`` (:func:`choose_image_cache`; the choice goes to stderr)
     """
     total = sum(len(d) for d in datasets)
     total = min(total, limit) if limit else total
     w, h = size
-    images = torch.empty((total, len(cameras), 3, h, w), dtype=torch.uint8)
+    mode = choose_image_cache(image_cache, total, len(cameras), size)
+    if image_cache == "auto" and progress:
+        gb = total * len(cameras) * 3 * w * h / 1e9
+        print(f"image cache: {mode} ({total} frames decoded would take {gb:.1f} GB, "
+              f"{available_memory() / 1e9:.1f} GB free)", file=sys.stderr)  # fmt: skip
+    encoded = EncodedViews(len(cameras), size) if mode == "jpeg" else None
+    images = torch.empty((0 if encoded else total, len(cameras), 3, h, w), dtype=torch.uint8)
     target = torch.empty((total, 2), dtype=torch.float32)
     keys = (*LABEL_TENSORS, *(E2E_TENSORS if waypoints else ()))
     labels: dict[str, list[np.ndarray]] = {k: [] for k in keys}
@@ -113,9 +207,13 @@ def load_frames(
             labels["waypoint_valid"].append(wp_valid[:n])
         for start in range(0, n, chunk):
             idx = np.arange(start, min(start + chunk, n))
-            b = ds.batch(idx)
             k = len(idx)
-            images[at : at + k] = torch.from_numpy(prepare_views(b["images"], cameras, size))
+            b = ds.batch(idx, images=encoded is None)
+            if encoded is not None:
+                data = ds.encoded_images(idx, cameras)
+                encoded.append(list(zip(*(data[c] for c in cameras), strict=True)))
+            else:
+                images[at : at + k] = torch.from_numpy(prepare_views(b["images"], cameras, size))
             target[at : at + k] = torch.from_numpy(np.array(b["target_point"], np.float32))
             for key in LABEL_TENSORS:
                 labels[key].append(np.array(b["label"][key]))
@@ -131,7 +229,8 @@ def load_frames(
     stacked["valid"] = stacked["valid"].bool()
     if waypoints:
         stacked["waypoint_valid"] = stacked["waypoint_valid"].bool()
-    return FrameCache(images, target, stacked, datasets[0].config, tuple(cameras), sources)
+    views = encoded.seal() if encoded is not None else images
+    return FrameCache(views, target, stacked, datasets[0].config, tuple(cameras), sources)
 
 
 def sample_weights(cache: FrameCache, balance: float = 0.5, junction_boost: float = 1.0) -> torch.Tensor:

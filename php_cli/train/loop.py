@@ -53,7 +53,7 @@ from php_cli.model.inference import resolve_device
 from php_cli.model.layout import check_fits
 from php_cli.progress import progress_bar
 from php_cli.train import kinds
-from php_cli.train.data import FrameCache, load_frames, open_datasets, sample_weights
+from php_cli.train.data import IMAGE_CACHES, FrameCache, load_frames, open_datasets, sample_weights
 
 
 @dataclass
@@ -71,6 +71,9 @@ class TrainConfig:
     seed: int = 0
     device: str = "auto"  # where the network trains: cpu, cuda, cuda:N or auto (cuda when there is one)
     workers: int = 0  # CPU threads for torch (0: all cores); frames are in memory, so no loader processes
+    image_cache: str = field(  # training images kept decoded, or as their JPEG bytes decoded per batch (same pixels)
+        default="auto", metadata={"choices": IMAGE_CACHES}
+    )
     balance: float = 0.5  # sampling: inverse signal-class frequency to this power (0: uniform)
     junction_boost: float = 1.0  # sampling: frames with a junction lane weigh 1 + this
     log_every: int = 20  # steps between metrics.jsonl lines
@@ -105,6 +108,8 @@ class TrainConfig:
         for name in ("steps", "epoch_size", "warmup_steps", "workers", "val_frames", "stop_after"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.image_cache not in IMAGE_CACHES:
+            raise ConfigError("image_cache", f"must be one of {', '.join(IMAGE_CACHES)}, not {self.image_cache!r}")
         for name in ("log_every", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ConfigError(name, f"must be at least 1, not {getattr(self, name)}")
@@ -220,7 +225,8 @@ def _init_config(path: Path, state: dict[str, Any], asked: ModelConfig) -> Model
 
 
 # What a resumed run may set anew: how long it runs, how often it logs and saves, where it runs.
-RESUME_MAY_CHANGE = ("steps", "epochs", "stop_after", "checkpoint_every", "log_every", "workers", "device")
+RESUME_MAY_CHANGE = ("steps", "epochs", "stop_after", "checkpoint_every", "log_every", "workers", "device",
+                     "image_cache")  # fmt: skip
 
 
 def flat_keys(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -410,7 +416,7 @@ def _setup(
 
     show = progress and rank == 0
     frames = dict(cameras=model_cfg.cameras, size=model_cfg.image_size, progress=show,
-                  waypoints=kinds.frame_waypoints(model_cfg))  # fmt: skip
+                  waypoints=kinds.frame_waypoints(model_cfg), image_cache=cfg.image_cache)  # fmt: skip
     cache = load_frames(train_sets, **frames, limit=limit)
     val_cache = load_frames(val_sets, **frames, limit=cfg.val_frames or None) if val_sets else None
     if resumed is not None:
