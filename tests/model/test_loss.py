@@ -129,5 +129,5 @@ def test_a_frame_with_no_valid_lane_gives_a_finite_loss_and_gradient():
     assert torch.isfinite(terms["loss"])
     terms["loss"].backward()
     assert all(torch.isfinite(v.grad).all() for v in out.values() if v.grad is not None)
-    assert float(terms["edge"]) == 0.0 and float(terms["plan"]) == 0.0
-    assert float(terms["exist"]) > 0  # the queries predicted lanes that are not there
+    assert float(terms["edge"].detach()) == 0.0 and float(terms["plan"].detach()) == 0.0
+    assert float(terms["exist"].detach()) > 0  # the queries predicted lanes that are not there
