@@ -35,7 +35,7 @@ def test_hef_with_gamma_zero_returns_the_double_edge_features_unchanged():
     f_int, f_dir = torch.randn(2, 5, 8), torch.randn(2, 5, 8)
     f_occ, f_de = torch.randn(2, 5, 4, 8), torch.randn(2, 5, 4, 8)
     hef = HEF()
-    assert float(hef.gamma) == 0.0
+    assert float(hef.gamma.detach()) == 0.0
     assert torch.equal(hef(f_int, f_dir, f_occ, f_de), f_de)
 
 
