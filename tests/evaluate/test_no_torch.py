@@ -20,8 +20,8 @@ def test_privileged_and_autopilot_do_not_import_torch():
     assert out.stdout.strip() == "False", out.stdout + out.stderr
 
 
-def test_the_php_agent_worker_does_import_torch():
-    # The check above can fail: a network agent's worker sets torch's threads, so torch is there.
+def test_the_check_sees_torch_once_it_is_imported():
+    # The check above can fail: the same script, with torch imported, reports it.
     script = SCRIPT.replace('("privileged", "autopilot")', '("privileged",)').replace(
         'print("torch"', 'import torch\nprint("torch"'
     )
