@@ -23,7 +23,7 @@ from php_cli.cli.common import (
 )
 from php_cli.cli.config import config_options, resolve_config
 from php_cli.dataset.format import DatasetError, atomic_write_json
-from php_cli.drive.agents import AGENT_KINDS
+from php_cli.drive.agents import AGENT_KINDS, NETWORK_AGENTS
 from php_cli.evaluate import closed_loop as cl
 from php_cli.evaluate import run_folder as rf
 from php_cli.evaluate.run_folder import RunFolderError
@@ -213,7 +213,7 @@ def _closed_loop(ctx, agent_kind, checkpoint, suite_name, output, routes_slice, 
     ckpt_id = state = None
     if agent_kind == "e2e" and not checkpoint:
         raise BadInput("--checkpoint: the e2e agent needs one (php train --model e2e writes it); no e2e model ships")
-    if agent_kind in ("php", "e2e"):
+    if agent_kind in NETWORK_AGENTS:
         try:  # read once: a missing, truncated or foreign file fails here, before anything is written
             checkpoint = _checkpoint_path(default_checkpoint(checkpoint))
             state, ckpt_id = rf.read_checkpoint(checkpoint)

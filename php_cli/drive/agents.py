@@ -53,6 +53,7 @@ from php_cli.world.scene import SceneState
 from php_cli.world.sim import Episode
 
 AGENT_KINDS = ("php", "e2e", "privileged", "autopilot")
+NETWORK_AGENTS = ("php", "e2e")  # the agents that drive a trained network: they need a checkpoint, and torch
 DEFAULT_WEATHER = "ClearNoon"  # the weather a route is driven in when none is given
 PERCEPTION_STAGES = ("model", "label")  # the stage that reads the world, per agent kind
 

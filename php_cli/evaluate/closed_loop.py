@@ -313,7 +313,9 @@ _WORKER: dict[str, Any] = {}
 def _init_worker(
     spec: AgentSpec, config: EvalConfig, out: str, record: bool, progress: str | None = None, period: float = 0.0
 ) -> None:
-    if spec.kind in ("php", "e2e"):  # the agents without a network never load torch
+    from php_cli.drive.agents import NETWORK_AGENTS  # spec.make() imports it too
+
+    if spec.kind in NETWORK_AGENTS:  # the agents without a network never load torch
         import torch
 
         torch.set_num_threads(1)

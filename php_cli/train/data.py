@@ -108,16 +108,20 @@ def available_memory() -> int:
     return 0
 
 
+def decoded_bytes(frames: int, n_cam: int, size: tuple[int, int]) -> int:
+    """The memory ``frames`` frames of ``n_cam`` (w, h) = ``size`` uint8 RGB views take decoded [bytes]."""
+    return frames * n_cam * 3 * int(size[0]) * int(size[1])
+
+
 def choose_image_cache(mode: str, frames: int, n_cam: int, size: tuple[int, int], free: int | None = None) -> str:
-    """``mode`` as given, or for ``"auto"``: ``"decoded"`` when the decoded frames (frames x n_cam x 3 x w x
-    h bytes) take at most half of ``free`` (default: :func:`available_memory`; unknown: decoded), else ``"jpeg"``."""
+    """``mode`` as given, or for ``"auto"``: ``"decoded"`` when the decoded frames (:func:`decoded_bytes`)
+    take at most half of ``free`` (default: :func:`available_memory`; unknown: decoded), else ``"jpeg"``."""
     if mode not in IMAGE_CACHES:
         raise ValueError(f"image_cache must be one of {', '.join(IMAGE_CACHES)}, not {mode!r}")
     if mode != "auto":
         return mode
     free = available_memory() if free is None else free
-    need = frames * n_cam * 3 * int(size[0]) * int(size[1])
-    return "decoded" if not free or need <= free // 2 else "jpeg"
+    return "decoded" if not free or decoded_bytes(frames, n_cam, size) <= free // 2 else "jpeg"
 
 
 @dataclass
@@ -186,11 +190,12 @@ def load_frames(
     total = sum(len(d) for d in datasets)
     total = min(total, limit) if limit else total
     w, h = size
-    mode = choose_image_cache(image_cache, total, len(cameras), size)
+    free = available_memory() if image_cache == "auto" else 0
+    mode = choose_image_cache(image_cache, total, len(cameras), size, free=free)
     if image_cache == "auto" and progress:
-        gb = total * len(cameras) * 3 * w * h / 1e9
-        print(f"image cache: {mode} ({total} frames decoded would take {gb:.1f} GB, "
-              f"{available_memory() / 1e9:.1f} GB free)", file=sys.stderr)  # fmt: skip
+        gb = decoded_bytes(total, len(cameras), size) / 1e9
+        print(f"image cache: {mode} ({total} frames decoded would take {gb:.1f} GB, {free / 1e9:.1f} GB free)",
+              file=sys.stderr)  # fmt: skip
     encoded = EncodedViews(len(cameras), size) if mode == "jpeg" else None
     images = torch.empty((0 if encoded else total, len(cameras), 3, h, w), dtype=torch.uint8)
     target = torch.empty((total, 2), dtype=torch.float32)
