@@ -13,7 +13,8 @@ definitions are in ``docs/open_loop.md``. In short:
 - **Lanes and attributes**: predictions with ``score >= min_score`` matched the same way at
   ``match_threshold`` give the lane precision/recall and, over the matched pairs, the
   precision/recall/F1 of ``int``, ``dir`` (per lane) and ``occ`` (positive = occupied),
-  ``plan`` (per point, point ``k`` against point ``k``).
+  ``plan`` (per point, point ``k`` against point ``k``); the lane recall split by kind of
+  ground-truth lane (``recall_by``: planned, junction, direction, distance; :func:`lane_kinds`).
 - **Speed** MAE [m/s] and **signal** accuracy, per-class precision/recall and confusion matrix
   (rows ground truth, columns predicted), red light called out.
 
@@ -42,6 +43,21 @@ GT_KEYS = ("points", "valid", "int", "dir", "occ", "plan", "speed", "signal")
 ATTRIBUTES = ("int", "dir", "occ", "plan")
 RED = SIGNAL_NAMES.index("red")
 RED_PRECISION = 0.9  # the red-light operating point is the best recall at this precision or more (issue 8's goal)
+# Lane recall is broken down by these kinds of ground-truth lane (``recall_by``); distance bins are of the lane's
+# nearest point to the ego [m].
+DISTANCE_BINS = (10.0, 20.0, 40.0)
+RECALL_KINDS = (
+    "planned",
+    "not planned",
+    "junction",
+    "road",
+    "ego direction",
+    "opposite",
+    "nearest < 10 m",
+    "nearest 10-20 m",
+    "nearest 20-40 m",
+    "nearest >= 40 m",
+)
 SCORE_GRID = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9)  # existence cut-offs reported
 _PAD = 1e6  # [m] where padded samples sit: never the nearest point of a real one (see _pair_chamfer)
 _CHUNK = 1 << 22  # distance entries computed at once (memory bound of the dense step)
@@ -283,6 +299,28 @@ def _counts(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return np.array([np.sum(pred & truth), np.sum(pred & ~truth), np.sum(~pred & truth)], np.int64)
 
 
+def lane_kinds(gt: Mapping[str, np.ndarray]) -> np.ndarray:
+    """(len(RECALL_KINDS), B, nd) bool: which kinds of ``RECALL_KINDS`` each ground-truth double-edge is.
+
+    Planned: any of its points has plan = 1 (the lanes the interpreter's path is made of);
+    junction / road: int = 1 / 0; ego direction / opposite: dir = 1 / 0; the distance bins:
+    the distance [m] from the ego (the origin) to the nearest of its points.
+    """
+    planned = (np.asarray(gt["plan"]) == 1).any(axis=-1)
+    junction = np.asarray(gt["int"]) == 1
+    along = np.asarray(gt["dir"]) == 1
+    nearest = np.linalg.norm(np.asarray(gt["points"], np.float64), axis=-1).min(axis=-1)
+    edges = (0.0, *DISTANCE_BINS, np.inf)
+    bins = [(nearest >= lo) & (nearest < hi) for lo, hi in zip(edges[:-1], edges[1:], strict=True)]
+    return np.stack([planned, ~planned, junction, ~junction, along, ~along, *bins])
+
+
+def _kind_counts(gt: Mapping[str, np.ndarray], valid: np.ndarray, matched: np.ndarray) -> np.ndarray:
+    """(len(RECALL_KINDS), 2): matched and all valid ground-truth lanes of each kind."""
+    kinds = lane_kinds(gt) & valid
+    return np.stack([(kinds & matched).sum(axis=(1, 2)), kinds.sum(axis=(1, 2))], axis=1)
+
+
 def average_precision(score: np.ndarray, tp: np.ndarray, num_gt: int) -> np.ndarray:
     """VOC (area) average precision, as MapTR's ``average_precision(mode='area')``, in [0, 1].
 
@@ -325,6 +363,7 @@ class OpenLoopMetrics:
         self._tp_empty = np.zeros((0, t), bool)
         self._lane = np.zeros(3, np.int64)  # tp, fp, fn of detected lanes at match_threshold
         self._attr = {name: np.zeros(3, np.int64) for name in ATTRIBUTES}
+        self._kinds = np.zeros((len(RECALL_KINDS), 2), np.int64)  # per kind: matched, ground-truth lanes
         self._speed_error = 0.0  # sum of |speed error| [m/s]
         self._confusion = np.zeros((len(SIGNAL_NAMES), len(SIGNAL_NAMES)), np.int64)
         self._red_prob: list[np.ndarray] = []  # per frame: the predicted probability of red
@@ -370,6 +409,9 @@ class OpenLoopMetrics:
         self._scores.append(score.reshape(-1))
         self._tp.append(tp.reshape(-1, len(cfg.thresholds)))
         self._lane += [len(f), int(detected.sum()) - len(f), int(valid.sum()) - len(f)]
+        matched = np.zeros(valid.shape, bool)
+        matched[f, j] = True
+        self._kinds += _kind_counts(gt, valid, matched)
         self._attr["int"] += _counts(pred["int_prob"][f, i] >= 0.5, gt["int"][f, j] == 1)
         self._attr["dir"] += _counts(pred["dir_prob"][f, i] >= 0.5, gt["dir"][f, j] == 1)
         # occ = 1 is free (the paper's convention); the positive class here is occupied.
@@ -439,6 +481,10 @@ class OpenLoopMetrics:
         signal["red"] = {"precision": signal["precision"][RED], "recall": signal["recall"][RED]}
         signal["red_at_precision"] = self.red_at_precision()
         attributes = {name: _prf(*self._attr[name]) for name in ATTRIBUTES}
+        recall_by = {
+            kind: {"lanes": int(n), "matched": int(hit), "recall": _ratio(hit, n)}
+            for kind, (hit, n) in zip(RECALL_KINDS, self._kinds, strict=True)
+        }
         points = self.operating_points(score, tp)
         return {
             "frames": self.frames,
@@ -451,6 +497,7 @@ class OpenLoopMetrics:
             "best_min_score": max(points, key=lambda p: (p["f1"] or 0.0, p["min_score"]))["min_score"]
             if self.num_gt
             else None,
+            "recall_by": recall_by,
             "f1": {name: attributes[name]["f1"] for name in ATTRIBUTES},
             "attributes": attributes,
             "speed_mae": _ratio(self._speed_error, self.frames),
@@ -579,6 +626,10 @@ def format_table(result: Mapping[str, Any]) -> str:
         lines.append(prf_row(f"  best F1 (>= {best['min_score']:g}, AP match)", best))
     for name, label in (("int", "int"), ("dir", "dir"), ("occ", "occ (occupied points)"), ("plan", "plan (points)")):
         lines.append(prf_row(f"  {label}", result["attributes"][name]))
+    if result.get("recall_by"):
+        lines += ["", f"{'Lane recall by kind':<28}{'lanes':>9}{'recall':>9}"]
+        for kind, d in result["recall_by"].items():
+            lines.append(f"{'  ' + kind:<28}{d['lanes']:>9}{_num(d['recall'])}")
     sig = result["signal"]
     lines += [
         "",

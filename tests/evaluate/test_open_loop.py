@@ -285,6 +285,39 @@ def test_no_prediction_near_any_lane():
     assert r["attributes"]["plan"]["f1"] is None  # no matched lane: nothing to compare
 
 
+def test_lane_recall_by_kind_by_hand():
+    # Frame 0: A along x from 2 to 8 m (nearest point (2, 1.75): 2.7 m), planned, road, ego direction;
+    #          B from 25 to 35 m at y = 10 (nearest (25, 8.25): 26.3 m), not planned, junction, opposite.
+    # Frame 1: C from 12 to 20 m (nearest (12, 1.75): 12.1 m), not planned, road, ego direction;
+    #          D from 45 to 50 m (nearest (45, 1.75): 45.0 m), planned, junction, ego direction.
+    # A, C and D are predicted exactly; B is not (its prediction lies far away).
+    plan0 = np.zeros((2, NP), np.uint8)
+    plan0[0, [1, 5]] = 1  # one planned cross-section is enough
+    f0 = frame([along_x(0.0, 2.0, 8.0), along_x(10.0, 25.0, 35.0)], int_=[0, 1], dir_=[1, 0], plan=plan0)
+    plan1 = np.zeros((2, NP), np.uint8)
+    plan1[1] = 1
+    f1 = frame([along_x(0.0, 12.0, 20.0), along_x(0.0, 45.0, 50.0)], int_=[0, 1], dir_=[1, 1], plan=plan1)
+    gt = cat(f0, f1)
+    points = gt["points"].copy()
+    points[0, 1] = far()
+    r = open_loop_metrics(as_prediction(gt, points=points), gt)
+    got = {kind: (d["lanes"], d["recall"]) for kind, d in r["recall_by"].items()}
+    assert got == {
+        "planned": (2, 1.0),  # A, D
+        "not planned": (2, 0.5),  # B missed, C
+        "junction": (2, 0.5),  # B missed, D
+        "road": (2, 1.0),  # A, C
+        "ego direction": (3, 1.0),  # A, C, D
+        "opposite": (1, 0.0),  # B
+        "nearest < 10 m": (1, 1.0),  # A (the padding slots at the origin are not lanes)
+        "nearest 10-20 m": (1, 1.0),  # C
+        "nearest 20-40 m": (1, 0.0),  # B
+        "nearest >= 40 m": (1, 1.0),  # D
+    }
+    assert r["lane"]["recall"] == 0.75
+    assert re.search(r"^  opposite +1 +0\.000$", format_table(r), re.M)
+
+
 def test_average_precision_interpolates_precision():
     # Ranked TP, FP, FP, TP, TP (scores given out of order): precision 1, 1/2, 1/3, 1/2, 3/5.
     # Interpolated (best precision at a higher recall) at the TPs: 1, 3/5, 3/5.
