@@ -231,7 +231,8 @@ def lane_shapes(lanes: LaneSet, config: RenderConfig) -> list[_LaneShape]:
     missing = np.array([k not in cache for k in keys], bool)
     if missing.any():
         if len(cache) > _LANE_CACHE_SIZE:
-            cache.clear()
+            cache.clear()  # the lanes that were cached are gone too: all of this call's are built
+            missing[:] = True
         for i, shape in zip(np.flatnonzero(missing).tolist(), _build_lane_shapes(lanes, offsets, missing, config),
                             strict=True):  # fmt: skip
             cache[keys[i]] = shape

@@ -350,3 +350,23 @@ def test_a_lanes_shapes_do_not_depend_on_the_lanes_built_with_it():
         alone, together = ground.lane_shapes(one, config)[0], all_at_once[i]
         for field in ("road", "dashes", "puddles", "white", "yellow"):
             np.testing.assert_array_equal(getattr(alone, field), getattr(together, field), err_msg=f"lane {i} {field}")
+
+
+def test_the_lane_cache_clears_without_losing_a_calls_lanes(monkeypatch):
+    # The cache is cleared when it grows past its size; lanes of the call that were cached
+    # before the clear must be built again, not looked up (a long php gen-data run over fresh
+    # generated towns ended in a KeyError here).
+    from php_cli.sensors import ground
+
+    lanes = crossroads_scene(4).lanes
+    config = RenderConfig()
+    ground._LANE_SHAPES.clear()
+    first = ground.lane_shapes(replace(lanes, ids=lanes.ids + 1000), config)  # other keys: fill the cache
+    monkeypatch.setattr(ground, "_LANE_CACHE_SIZE", len(first) - 1)
+    cached = ground.lane_shapes(lanes, config)  # over the size: clears, then builds these
+    moved = replace(lanes, centre=lanes.centre.copy())
+    moved.centre[0] += 0.25  # lane 0 changed (a new key); the others are cached
+    again = ground.lane_shapes(moved, config)  # over the size again: clears while most keys were hits
+    assert len(again) == len(cached)
+    for a, b in zip(again[1:], cached[1:], strict=True):
+        np.testing.assert_array_equal(a.road, b.road)
