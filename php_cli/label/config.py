@@ -19,6 +19,7 @@ from php_cli.dataset.config_io import ConfigError, config_from_dict
 # php_cli.world.sim.SIGNAL_DISTANCE (a test keeps them equal; importing the simulator here would
 # load highway-env for every label config): the simulator decides the stored ``scene.signal`` with it.
 SIMULATOR_SIGNAL_DISTANCE = 30.0
+OCCUPANCY_MODES = ("section", "strip")  # LabelConfig.occupancy: what of a cross-section a box must meet
 
 
 @dataclass
@@ -36,6 +37,8 @@ class LabelConfig:
         SIMULATOR_SIGNAL_DISTANCE  # range of the light governing the route [m]; must be the simulator's
     )
     min_length: float = 1.0  # clipped lane pieces shorter than this are dropped [m]
+    occupancy: str = "section"  # occ = 0 where a box meets the cross-section line ("section", the paper's) or
+    # the section's strip, half-way to its neighbours ("strip": walkers between two sections count)
 
     @property
     def points_per_edge(self) -> int:
@@ -69,6 +72,8 @@ class LabelConfig:
                 f"must be {SIMULATOR_SIGNAL_DISTANCE} [m], not {self.signal_distance!r}: the raw frames' signal was "
                 "decided by the simulator at that range (docs/deviations.md)",
             )
+        if self.occupancy not in OCCUPANCY_MODES:
+            raise ConfigError("occupancy", f"must be one of {', '.join(OCCUPANCY_MODES)}, got {self.occupancy!r}")
         if not (math.isfinite(self.min_length) and self.min_length >= 0):
             raise ConfigError("min_length", f"must be >= 0 [m], got {self.min_length!r}")
 

@@ -30,7 +30,10 @@ Definitions:
   degrees from the ego's heading (the paper's "along the ego's direction", Section III-B,
   read as an angle; exactly 90 degrees is 0).
 - ``occ`` = 1: free (the paper's convention). 0: the cross-section intersects the box of a
-  traffic participant (vehicle, pedestrian, obstacle; the ego is not one).
+  traffic participant (vehicle, pedestrian, obstacle; the ego is not one). With
+  ``LabelConfig.occupancy`` = "strip" the test is on the section's strip, from half-way to
+  the section behind to half-way to the one ahead (:func:`section_strips`), so that a walker
+  between two sections marks the nearer one; the lane's strips cover its whole piece.
 - ``plan`` = 1: the lane is on the route (``scene.route_lanes``) and the cross-section
   intersects the first ``plan_distance`` metres of the expert's path
   (``scene.plan_path``). The look-ahead is in space, so a car waiting at a red light
@@ -58,7 +61,7 @@ import shapely
 
 from php_cli.label.config import LabelConfig
 from php_cli.label.frames import SceneFrames
-from php_cli.label.segments import clip_to_box, segment_box_pairs_hit
+from php_cli.label.segments import clip_to_box, quad_box_pairs_hit, segment_box_pairs_hit
 from php_cli.world.geometry import piece_cumsum
 from php_cli.world.scene import SceneState
 
@@ -367,8 +370,10 @@ def _occupied(
     cos: np.ndarray,
     sin: np.ndarray,
     cfg: LabelConfig,
+    strips: np.ndarray | None = None,
 ) -> np.ndarray:
-    """(M,) bool: cross-section ``p0``-``p1`` (M, 2) [m] of frame ``section_frame`` meets an agent's box."""
+    """(M,) bool: cross-section ``p0``-``p1`` (M, 2) [m] of frame ``section_frame`` meets an agent's box;
+    with ``strips`` (M, 4, 2) [m], the section's strip does (``LabelConfig.occupancy`` = "strip")."""
     nf = len(sf)
     agent_frame = np.repeat(np.arange(nf), np.diff(sf.agent_offsets))
     xy = _to_frame_xy(sf.agent_xy, sf.ego_pose[agent_frame], cos[agent_frame], sin[agent_frame])
@@ -385,15 +390,38 @@ def _occupied(
     pair_agent = agent[
         np.arange(len(pair_section)) - np.repeat(_offsets(per_section)[:-1] - agent_offsets[section_frame], per_section)
     ]
-    hit = segment_box_pairs_hit(
-        p0[pair_section],
-        p1[pair_section],
+    box = (
         xy[pair_agent],
         (sf.agent_heading - sf.ego_pose[agent_frame, 2])[pair_agent],
         sf.agent_length[pair_agent],
         sf.agent_width[pair_agent],
     )
+    if strips is None:
+        hit = segment_box_pairs_hit(p0[pair_section], p1[pair_section], *box)
+    else:
+        hit = quad_box_pairs_hit(strips[pair_section], *box)
     return np.bincount(pair_section[hit], minlength=len(p0)) > 0
+
+
+def section_strips(points: np.ndarray, nh: int) -> np.ndarray:
+    """The strip of each cross-section (``LabelConfig.occupancy`` = "strip"): (..., nh, 4, 2) [m].
+
+    Section ``k``'s strip runs from half-way to section ``k - 1`` to half-way to section
+    ``k + 1`` (from section 0 itself, and to the last section itself, at the ends), its
+    corners left-back, left-front, right-front, right-back. The half-way line is the one
+    between the two sections' ends, a chord: on a curve of radius R with sections d apart it
+    lies off the arc by R (1 - cos(d / 2R)), 0.30 m for d = 6 m and R = 15 m.
+
+    :param points: double-edges (..., 2 nh, 2) [m], left edge then right edge, in driving order
+    """
+    out = []
+    for edge in (points[..., :nh, :], points[..., nh:, :]):
+        half = (edge[..., 1:, :] + edge[..., :-1, :]) / 2
+        back = np.concatenate([edge[..., :1, :], half], axis=-2)
+        front = np.concatenate([half, edge[..., -1:, :]], axis=-2)
+        out.append((back, front))
+    (left_back, left_front), (right_back, right_front) = out
+    return np.stack([left_back, left_front, right_front, right_back], axis=-2)
 
 
 def _empty(nf: int, cfg: LabelConfig) -> dict[str, np.ndarray]:
@@ -455,7 +483,8 @@ def label_frames(sf: SceneFrames, cfg: LabelConfig) -> dict[str, np.ndarray]:
     p0 = points[:, :nh].reshape(-1, 2).astype(float)  # (n nh, 2): the cross-sections
     p1 = points[:, nh:].reshape(-1, 2).astype(float)
     section_frame = np.repeat(frame, nh)
-    free = ~_occupied(sf, p0, p1, section_frame, cos, sin, cfg).reshape(n, nh)
+    strips = section_strips(points.astype(float), nh).reshape(-1, 4, 2) if cfg.occupancy == "strip" else None
+    free = ~_occupied(sf, p0, p1, section_frame, cos, sin, cfg, strips).reshape(n, nh)
     out["occ"][frame, slot] = np.concatenate([free, free], axis=1)
 
     route_frame = np.repeat(np.arange(nf), np.diff(sf.route_offsets))

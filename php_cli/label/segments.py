@@ -88,3 +88,36 @@ def segment_box_pairs_hit(
     """Whether segment ``k`` intersects box ``k``, for each pair ``k`` (arguments as in
     :func:`segments_hit_boxes`, one row per pair: (K, 2) and (K,)); (K,) bool."""
     return _hit(p0, p1, centre, heading, length, width)
+
+
+def quad_box_pairs_hit(
+    quads: np.ndarray,
+    centre: np.ndarray,
+    heading: np.ndarray,
+    length: np.ndarray,
+    width: np.ndarray,
+) -> np.ndarray:
+    """Whether convex quadrilateral ``k`` meets oriented box ``k``, for each pair ``k``; (K,) bool.
+
+    Two convex shapes meet when an edge of one crosses the other (an edge of the quad
+    intersects the box, which covers a quad inside the box too) or when one holds the other
+    whole: a box inside the quad holds its centre. Closed shapes, as the segment tests.
+
+    :param quads: (K, 4, 2) [m], corners in order around the quad (either sense)
+    :param centre: box centres (K, 2) [m]; ``heading``, ``length``, ``width`` (K,) as in
+        :func:`segments_hit_boxes`
+    """
+    corners = [quads[:, i] for i in range(4)]
+    hit = np.zeros(len(quads), bool)
+    for a, b in zip(corners, corners[1:] + corners[:1], strict=True):
+        hit |= _hit(a, b, centre, heading, length, width)
+    # the box's centre inside the quad: on the same side of all four edges (cross products of one sign)
+    side = [
+        (b[:, 0] - a[:, 0]) * (centre[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (centre[:, 0] - a[:, 0])
+        for a, b in zip(corners, corners[1:] + corners[:1], strict=True)
+    ]
+    side = np.stack(side)
+    x, y = quads[..., 0], quads[..., 1]
+    area2 = (x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y).sum(axis=1)  # shoelace, twice the area
+    inside = ((side >= 0).all(axis=0) | (side <= 0).all(axis=0)) & (area2 != 0)  # a flat quad holds no box
+    return hit | inside

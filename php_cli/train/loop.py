@@ -50,7 +50,7 @@ from php_cli.label.config import LabelConfig
 from php_cli.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from php_cli.model.config import PRESETS, ModelConfig
 from php_cli.model.inference import resolve_device
-from php_cli.model.layout import check_fits
+from php_cli.model.layout import LayoutError, check_fits
 from php_cli.progress import progress_bar
 from php_cli.train import kinds
 from php_cli.train.data import IMAGE_CACHES, FrameCache, load_frames, open_datasets, sample_weights
@@ -402,6 +402,13 @@ def _setup(
         ).validate()
         network = f"the network for {train_sets[0].root}"
     val_sets = open_datasets([val]) if val else []
+    for ds in (*train_sets[1:], *val_sets):  # one occupancy label for the loss and the validation figures
+        if ds.config.occupancy != label_cfg.occupancy:
+            raise LayoutError(
+                ds.root,
+                f"is labelled with occupancy={ds.config.occupancy!r}, {train_sets[0].root} with "
+                f"{label_cfg.occupancy!r}: label every dataset of a run the same way (php label --set occupancy=...)",
+            )
     for ds in (*train_sets, *val_sets):
         check_fits(network, model_cfg, model_cfg.cameras, ds.root, ds.config, ds.camera_names)
 

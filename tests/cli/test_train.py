@@ -22,7 +22,7 @@ def data(tmp_path_factory):
     root = tmp_path_factory.mktemp("train-data")
     raw = write_raw(root / "raw")
     runner = CliRunner()
-    for name, extra in (("lab", []), ("lab10", ["--nd", "10", "--np", "10"])):
+    for name, extra in (("lab", []), ("lab10", ["--nd", "10", "--np", "10"]), ("strip", ["--set", "occupancy=strip"])):
         r = runner.invoke(cli, ["label", str(raw), "-o", str(root / name), *extra])
         assert r.exit_code == 0, r.output
     return root
@@ -72,6 +72,15 @@ def test_datasets_with_other_double_edge_sizes_are_refused(data, tmp_path):
     one_error_line(run(data / "lab", "--val", data / "lab10", "-o", out, *TINY), fit)  # the validation set too
     one_error_line(run(data / "lab", "-o", out, *TINY, "--set", "cameras=front,top"), "no camera(s) top, which")
     assert not out.exists()
+
+
+def test_datasets_with_other_occupancy_labels_are_refused(data, tmp_path):
+    out = tmp_path / "run"
+    other = f"{data / 'strip'}: is labelled with occupancy='strip', {data / 'lab'} with 'section'"
+    one_error_line(run(data / "lab", data / "strip", "-o", out, *TINY), other)
+    one_error_line(run(data / "lab", "--val", data / "strip", "-o", out, *TINY), other)
+    assert not out.exists()
+    assert run(data / "strip", "-o", out, *TINY).exit_code == 0  # one label, either kind, trains
 
 
 @pytest.mark.parametrize(

@@ -41,6 +41,7 @@ def test_dict_round_trip():
         (dict(signal_distance=0.0), "signal_distance", "must be positive"),
         (dict(signal_distance=50.0), "signal_distance", "must be 30.0 .m., not 50.0: the raw frames' signal was"),
         (dict(min_length=-1.0), "min_length", "must be >= 0"),
+        (dict(occupancy="box"), "occupancy", "must be one of section, strip, got 'box'"),
     ],
 )
 def test_bad_values_are_named(kwargs, key, message):

@@ -91,6 +91,34 @@ def test_pedestrian_and_obstacle_occupy(sb, two_way):
     assert half(lb.occ[row(lb, 21)]).tolist() == [1, 1, 1, 1, 1, 1, 1, 0, 1, 1]
 
 
+STRIP = LabelConfig(occupancy="strip")
+# Strips of X10's sections: half-way lines at -16.67, -10, -3.33, 3.33, 10, 16.67, 23.33, 30, 36.67,
+# so strip 6 is x in [16.67, 23.33] and strip 7 [23.33, 30].
+
+
+def test_a_walker_between_two_sections_occupies_its_strip(sb, two_way):
+    # A walker 0.6 m square at x = 23.0 on lane 10: between sections 20.0 and 26.67, so no section line meets
+    # it, and it lies wholly inside strip 6 (no strip edge meets it either).
+    boxes = [(23.0, 0.0, 0.0, 0.6, 0.6, AGENT_PEDESTRIAN)]
+    assert half(label_scene(sb.scene(two_way, boxes=boxes, ego_lane=10), CFG).occ[0]).tolist() == [1] * 10
+    lb = label_scene(sb.scene(two_way, boxes=boxes, ego_lane=10), STRIP)
+    assert half(lb.occ[0]).tolist() == [1, 1, 1, 1, 1, 1, 0, 1, 1, 1]
+    assert (lb.occ[1:4] == 1).all()
+
+
+def test_strips_meet_a_box_across_their_boundary(sb, two_way):
+    # x in [23.2, 23.8] straddles the half-way line at 23.33: strips 6 and 7.
+    walker = [(23.5, 0.0, 0.0, 0.6, 0.6, AGENT_PEDESTRIAN)]
+    assert half(label_scene(sb.scene(two_way, boxes=walker, ego_lane=10), STRIP).occ[0]).tolist() == [
+        1, 1, 1, 1, 1, 1, 0, 0, 1, 1
+    ]  # fmt: skip
+    # The car of the section test, x in [12.5, 17.5]: section 5 (13.33) as a line; strips 5 [10, 16.67] and 6.
+    car = [(15.0, 0.0, 0.0, 5.0, 2.0)]
+    lb = label_scene(sb.scene(two_way, boxes=car, ego_lane=10), STRIP)
+    assert half(lb.occ[0]).tolist() == [1, 1, 1, 1, 1, 0, 0, 1, 1, 1]
+    assert (lb.occ[1:4] == 1).all()  # y in [-1, 1] stays off the neighbours' strips (|y| >= 1.75)
+
+
 @pytest.fixture
 def junction(sb):
     """Approach 1 (+x, ends at the stop line x = 18), left-turn connector 2 (radius 10) to exit 3 (+y),
