@@ -10,3 +10,9 @@ php train runs/abn2_lab --val runs/abval_lab --preset small --set model.loss.sig
   --init runs/long_D/best.pt --steps 1000 --epoch-size 8000 --set val_frames=600 --batch-size 16 --lr 5e-4 \
   --warmup-steps 100 --checkpoint-every 100 --log-every 20 --workers 1 --seed 6 -o runs/abn2 > runs/abn2.log 2>&1
 python benchmarks/ab_table.py a=runs/ab19f_a n=runs/abn2 > runs/abn2_table.md
+
+# Closed loop (2026-12-22): each arm at its best step (500) on `short`, side by side, one torch thread each.
+export OMP_NUM_THREADS=1
+php eval --agent php --checkpoint runs/ab19f_a/best.pt --suite short --workers 1 -o runs/ev_noise_a &
+php eval --agent php --checkpoint runs/abn2/best.pt --suite short --workers 1 -o runs/ev_noise_n &
+wait
