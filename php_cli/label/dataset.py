@@ -254,6 +254,15 @@ def _run_marker(cfg: LabelConfig, ref: dict[str, Any]) -> dict[str, Any]:
     return {"config": cfg.to_dict(), "raw": ref["path"], "fingerprint": ref["fingerprint"]}
 
 
+def _same_config(stored: Any, cfg: LabelConfig) -> bool:
+    """Whether a stored ``LabelConfig.to_dict()`` is ``cfg``'s; keys added since it was written take
+    their defaults (a dataset labelled before ``occupancy`` existed is a ``section`` one)."""
+    try:
+        return LabelConfig.from_dict(stored).to_dict() == cfg.to_dict()
+    except (ConfigError, TypeError, ValueError, AttributeError):
+        return False
+
+
 def _check_resumable(info: dict[str, Any], cfg: LabelConfig, ref: dict[str, Any], where: Path) -> None:
     """A finished labelled dataset may be continued only with the same config and raw dataset.
 
@@ -262,7 +271,7 @@ def _check_resumable(info: dict[str, Any], cfg: LabelConfig, ref: dict[str, Any]
     """
     if info.get("kind") != "labelled":
         raise DatasetError(where, f"is a {info.get('kind')} dataset, not a labelled one; cannot resume it")
-    if info.get("config") != cfg.to_dict():
+    if not _same_config(info.get("config"), cfg):
         raise DatasetError(where, "was labelled with another config; use --overwrite to relabel")
     old = info.get("raw") or {}
     if old.get("path") != ref["path"]:
@@ -325,7 +334,12 @@ def label_dataset(
             marker = json.loads((partial / RUN_MARKER).read_text())
         except (OSError, ValueError) as e:
             raise DatasetError(partial / RUN_MARKER, f"unreadable ({e}); run without --resume to start over") from e
-        if marker != _run_marker(cfg, ref):
+        expected = _run_marker(cfg, ref)
+        if (
+            not isinstance(marker, dict)
+            or not _same_config(marker.get("config"), cfg)
+            or any(marker.get(k) != expected[k] for k in expected if k != "config")
+        ):
             raise DatasetError(
                 partial,
                 "the unfinished run there used another config or raw dataset; run without --resume to start over",

@@ -205,6 +205,21 @@ def test_resume_labels_the_episodes_a_grown_raw_dataset_gained(tmp_path):
     assert len(LabelledDataset(out)) == FRAMES
 
 
+def test_resume_accepts_a_dataset_labelled_before_a_config_key_existed(tmp_path):
+    # A labelled dataset written before LabelConfig.occupancy has no such key in its config;
+    # it was labelled with the default, so resuming it with the default config must go on.
+    raw = write_raw(tmp_path / "raw", EPISODES[:2])
+    out = tmp_path / "lab"
+    label_dataset(raw, out)
+    info = json.loads((out / "meta/info.json").read_text())
+    del info["config"]["occupancy"]
+    (out / "meta/info.json").write_text(json.dumps(info))
+    write_raw(raw, EPISODES, resume=True)
+    assert label_dataset(raw, out, resume=True)["frames"] == FRAMES
+    with pytest.raises(DatasetError, match="another config"):
+        label_dataset(raw, out, LabelConfig(occupancy="strip"), resume=True)
+
+
 def test_overwrite_replaces_only_when_finished(raw, tmp_path):
     out = tmp_path / "lab"
     label_dataset(raw, out, LabelConfig(nd=5))
