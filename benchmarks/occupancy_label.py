@@ -24,6 +24,7 @@ import shapely
 from php_cli.label.config import OCCUPANCY_MODES, LabelConfig
 from php_cli.label.dataset import open_raw, read_episode
 from php_cli.label.double_edge import label_frames
+from php_cli.world import geometry as geo
 from php_cli.world.scene import AGENT_OBSTACLE, AGENT_PEDESTRIAN, AGENT_VEHICLE
 
 KINDS = {AGENT_VEHICLE: "vehicle", AGENT_PEDESTRIAN: "pedestrian", AGENT_OBSTACLE: "obstacle"}
@@ -41,10 +42,7 @@ def unseen_participants(sf, kinds: np.ndarray, labels: dict[str, np.ndarray]) ->
         polygons = shapely.polygons(np.concatenate([pts[:, :nh], pts[:, nh:][:, ::-1], pts[:, :1]], axis=1))
         occupied = (labels["occ"][f, valid] == 0).any(axis=1)
         a, b = int(sf.agent_offsets[f]), int(sf.agent_offsets[f + 1])
-        x, y, h = sf.ego_pose[f]
-        c, s = np.cos(h), np.sin(h)
-        d = sf.agent_xy[a:b] - [x, y]
-        local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+        local = geo.to_frame(sf.agent_xy[a:b], sf.ego_pose[f])
         inside = shapely.contains_xy(polygons[None, :], local[:, :1], local[:, 1:])  # (agents, lanes)
         for k, row in zip(kinds[a:b].tolist(), inside, strict=True):
             if row.any() and k in KINDS:

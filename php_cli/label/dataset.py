@@ -335,11 +335,12 @@ def label_dataset(
         except (OSError, ValueError) as e:
             raise DatasetError(partial / RUN_MARKER, f"unreadable ({e}); run without --resume to start over") from e
         expected = _run_marker(cfg, ref)
-        if (
-            not isinstance(marker, dict)
-            or not _same_config(marker.get("config"), cfg)
-            or any(marker.get(k) != expected[k] for k in expected if k != "config")
-        ):
+        same = (  # the config compared as _same_config does (new keys at their defaults), the rest exactly
+            isinstance(marker, dict)
+            and _same_config(marker.get("config"), cfg)
+            and {**marker, "config": None} == {**expected, "config": None}
+        )
+        if not same:
             raise DatasetError(
                 partial,
                 "the unfinished run there used another config or raw dataset; run without --resume to start over",

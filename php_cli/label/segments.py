@@ -107,16 +107,13 @@ def quad_box_pairs_hit(
     :param centre: box centres (K, 2) [m]; ``heading``, ``length``, ``width`` (K,) as in
         :func:`segments_hit_boxes`
     """
-    corners = [quads[:, i] for i in range(4)]
     hit = np.zeros(len(quads), bool)
-    for a, b in zip(corners, corners[1:] + corners[:1], strict=True):
+    side = []  # per edge: which side of it the box's centre lies on (the sign of a cross product)
+    for i in range(4):
+        a, b = quads[:, i], quads[:, (i + 1) % 4]
         hit |= _hit(a, b, centre, heading, length, width)
-    # the box's centre inside the quad: on the same side of all four edges (cross products of one sign)
-    side = [
-        (b[:, 0] - a[:, 0]) * (centre[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (centre[:, 0] - a[:, 0])
-        for a, b in zip(corners, corners[1:] + corners[:1], strict=True)
-    ]
-    side = np.stack(side)
+        side.append((b[:, 0] - a[:, 0]) * (centre[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (centre[:, 0] - a[:, 0]))
+    side = np.stack(side)  # the centre is inside the quad when it is on one side of all four edges
     x, y = quads[..., 0], quads[..., 1]
     area2 = (x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y).sum(axis=1)  # shoelace, twice the area
     inside = ((side >= 0).all(axis=0) | (side <= 0).all(axis=0)) & (area2 != 0)  # a flat quad holds no box
